@@ -1,0 +1,125 @@
+"""The ``armbench`` command line.
+
+Exit codes: 0 success, 2 bad input (one line on stderr, nothing half-written), 1 an
+internal failure (one line; set ``ARMBENCH_DEBUG=1`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Simulate, compare and stress-test controllers of a two-link arm.")
+err = Console(stderr=True)
+out = Console()
+
+
+class UserError(Exception):
+    """Bad input: reported as one line, exit code 2."""
+
+
+def _progress() -> Progress:
+    return Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                    console=err, transient=True, disable=not err.is_terminal)
+
+
+def _scenario(path: Optional[Path]):
+    from .studies.scenario import builtin_scenario, load_scenario
+
+    if path is None:
+        return builtin_scenario("paper")
+    return load_scenario(path)
+
+
+def _apply_overrides(sc, preset: Optional[str], t_final: Optional[float]):
+    changes = {}
+    if preset is not None:
+        changes["integrator"] = {"preset": preset}
+    if t_final is not None:
+        changes["t_final"] = t_final
+    if not changes:
+        return sc
+    d = sc.to_dict()
+    if "integrator" in changes:
+        d["integrator"] = {"preset": preset, "record_dt": d["integrator"]["record_dt"]}
+    if "t_final" in changes:
+        d["t_final"] = t_final
+    from .studies.scenario import Scenario
+
+    return Scenario.from_dict(d)
+
+
+@app.command()
+def run(
+    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario TOML file; default: the built-in paper scenario.")] = None,
+    out_dir: Annotated[Path, typer.Option("--out", help="Results folder (replaced as a whole).")] = Path("results/run"),
+    preset: Annotated[Optional[str], typer.Option(help="Integrator preset: default or simulink.")] = None,
+    t_final: Annotated[Optional[float], typer.Option("--t-final", help="Final time in s.")] = None,
+) -> None:
+    """Simulate every controller of a scenario; write metrics.json, CSVs and the resolved scenario."""
+    from .studies.run import run_scenario, write_run
+
+    sc = _apply_overrides(_scenario(scenario), preset, t_final)
+    with _progress() as prog:
+        task = prog.add_task("simulating", total=len(sc.controllers))
+
+        def started(name: str) -> None:
+            prog.update(task, description=f"simulating {name}")
+
+        results = {}
+        for spec in sc.controllers:
+            started(spec.name)
+            results.update(run_scenario(sc, controllers=[spec.name]))
+            prog.advance(task)
+    write_run(out_dir, sc, results)
+    for name, r in results.items():
+        s = r.summary()
+        iae = "n/a" if s["IAE"] is None else " ".join(f"{v:.4g}" for v in s["IAE"])
+        extra = f" at t = {r.diverged_at:g} s" if r.diverged_at is not None else ""
+        out.print(f"{name}: {r.status.value}{extra}, step {r.step:g} s, IAE e1..e4 = {iae}")
+    out.print(f"results written to {out_dir}")
+
+
+@app.command()
+def version() -> None:
+    """Print the armbench version."""
+    from . import __version__
+
+    out.print(__version__)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: maps bad input to exit 2 and internal failures to exit 1."""
+    from .studies.outputs import OutputError
+    from .studies.scenario import ScenarioError
+
+    try:
+        app(args=argv, standalone_mode=False)
+    except (ScenarioError, OutputError, UserError) as exc:
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        sys.exit(2)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        err.print("aborted", markup=False)
+        sys.exit(130)
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            err.print(f"error: {exc.format_message()}", markup=False, highlight=False)
+            sys.exit(exc.exit_code)
+        if os.environ.get("ARMBENCH_DEBUG"):
+            raise
+        err.print(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)",
+                  markup=False, highlight=False)
+        sys.exit(1)
+    sys.exit(0)

@@ -1,0 +1,176 @@
+"""The controller protocol.
+
+A controller maps ``(t, x, x_d, z)`` to a torque ``u`` for a batch of arms: ``x`` and
+``x_d`` have shape ``(B, 4)`` in the order ``[q1, q1dot, q2, q2dot]``, ``z`` is the
+controller's own state ``(B, n_states)`` and ``u`` has shape ``(B, 2)`` (N*m).
+
+``sample_time`` is ``0.0`` for a continuous controller, evaluated at every
+integrator stage (Simulink semantics); then ``step`` returns ``(u, dz/dt)`` and the
+engine integrates ``z`` with the plant.  A sampled controller has ``sample_time > 0``:
+the engine calls ``step`` at each sample instant, holds ``u`` (zero-order hold) and
+sets ``z`` to what ``step`` returned.  With ``discrete = False`` a sampled controller
+returns ``dz/dt`` and the engine applies a forward-Euler update; with
+``discrete = True`` it returns the next state directly.
+
+Built-in controllers also expose a :class:`CompiledLaw`, the same law as a numba
+kernel for one arm; the engine uses it for speed, and their ``step`` calls it too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numba import njit
+
+__all__ = ["CompiledLaw", "Controller", "ControllerBase", "check_controller"]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the engine needs from a controller (see the module docstring)."""
+
+    name: str
+    sample_time: float
+    discrete: bool
+    n_states: int
+    signal_names: tuple[str, ...]
+
+    def reset(self, batch: int) -> np.ndarray:
+        """Initial internal state, shape ``(batch, n_states)``."""
+
+    def step(self, t: float, x: np.ndarray, x_d: np.ndarray, z: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, z_out)``: torque ``(B, 2)`` and ``dz/dt`` or the next ``z``."""
+
+    def signals(self, t: float, x: np.ndarray, x_d: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Extra outputs to record, shape ``(B, len(signal_names))``."""
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledLaw:
+    """A control law as a numba kernel for one arm.
+
+    ``func(t, x, xd, d, z, params, ref, dist, u, zout, sig)`` writes the torque into
+    ``u[0:2]``, ``dz/dt`` (continuous law) or the next state (``discrete``) into
+    ``zout`` and the recorded signals into ``sig``.  ``ref`` and ``dist`` are the
+    signal programs, for laws that look ahead (MPC preview); ``d`` is the current
+    disturbance, for laws that measure it.
+    """
+
+    func: Any
+    params: np.ndarray
+    n_states: int = 0
+    n_signals: int = 0
+    discrete: bool = False
+    z0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class ControllerBase:
+    """Defaults for a user's controller: stateless, continuous, no extra signals.
+
+    Subclass it and implement :meth:`step`; set ``sample_time`` for a sampled one.
+    """
+
+    name: str = "controller"
+    sample_time: float = 0.0
+    discrete: bool = False
+    n_states: int = 0
+    signal_names: tuple[str, ...] = ()
+
+    def reset(self, batch: int) -> np.ndarray:
+        return np.zeros((batch, self.n_states))
+
+    def step(self, t, x, x_d, z):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def signals(self, t, x, x_d, z) -> np.ndarray:
+        return np.zeros((x.shape[0], len(self.signal_names)))
+
+    def compiled(self) -> CompiledLaw | None:
+        """A compiled kernel of the same law, or ``None`` (the engine then calls ``step``)."""
+        return None
+
+
+@njit(cache=True)
+def _apply_law(func, t, x, xd, d, z, params, ref, dist, u, zout, sig):
+    for i in range(x.shape[0]):
+        func(t, x[i], xd[i], d[i], z[i], params, ref, dist, u[i], zout[i], sig[i])
+
+
+class CompiledController(ControllerBase):
+    """Base of the built-in controllers: ``step`` and ``signals`` run :meth:`compiled`."""
+
+    def reset(self, batch: int) -> np.ndarray:
+        law = self.compiled()
+        return np.tile(law.z0, (batch, 1)).reshape(batch, law.n_states)
+
+    def _run(self, t, x, x_d, z, d=None, ref=None, dist=None):
+        law = self.compiled()
+        x = np.ascontiguousarray(x, dtype=float).reshape(-1, 4)
+        b = x.shape[0]
+        xd = np.ascontiguousarray(np.broadcast_to(x_d, (b, 4)), dtype=float)
+        z = np.ascontiguousarray(z, dtype=float).reshape(b, law.n_states)
+        d = np.zeros((b, 2)) if d is None else np.ascontiguousarray(np.broadcast_to(d, (b, 2)))
+        empty = np.zeros((1, 9))
+        ref = empty if ref is None else ref
+        dist = empty if dist is None else dist
+        u = np.empty((b, 2))
+        zout = np.empty((b, law.n_states))
+        sig = np.empty((b, law.n_signals))
+        _apply_law(law.func, float(t), x, xd, d, z, law.params, ref, dist, u, zout, sig)
+        return u, zout, sig
+
+    def step(self, t, x, x_d, z):
+        u, zout, _ = self._run(t, x, x_d, z)
+        return u, zout
+
+    def signals(self, t, x, x_d, z):
+        return self._run(t, x, x_d, z)[2]
+
+
+def check_controller(ctrl: Any, batch: int = 3) -> None:
+    """Validate a controller against the protocol; raise ``TypeError`` or ``ValueError``.
+
+    Checks the attributes and their types, the shapes ``reset``, ``step`` and
+    ``signals`` return for a batch, finiteness at a nominal state, and that a
+    controller does not keep hidden per-call state (two calls give the same result).
+    """
+    for attr in ("name", "sample_time", "discrete", "n_states", "signal_names"):
+        if not hasattr(ctrl, attr):
+            raise TypeError(f"{type(ctrl).__name__}: missing attribute {attr!r}")
+    ts = ctrl.sample_time
+    if not (isinstance(ts, (int, float)) and math.isfinite(ts) and ts >= 0):
+        raise ValueError(f"{ctrl.name}: sample_time must be a number >= 0 s, got {ts!r}")
+    if ctrl.discrete and ts == 0:
+        raise ValueError(f"{ctrl.name}: a discrete controller needs sample_time > 0")
+    if not (isinstance(ctrl.n_states, int) and ctrl.n_states >= 0):
+        raise ValueError(f"{ctrl.name}: n_states must be an integer >= 0")
+    z = np.asarray(ctrl.reset(batch))
+    if z.shape != (batch, ctrl.n_states):
+        raise ValueError(f"{ctrl.name}: reset({batch}) must return shape "
+                         f"{(batch, ctrl.n_states)}, got {z.shape}")
+    rng = np.random.default_rng(0)
+    x = rng.normal(0.0, 0.5, (batch, 4))
+    xd = rng.normal(0.0, 0.5, (batch, 4))
+    out = ctrl.step(0.0, x.copy(), xd.copy(), z.copy())
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise TypeError(f"{ctrl.name}: step must return a tuple (u, z_out)")
+    u, zo = (np.asarray(a) for a in out)
+    if u.shape != (batch, 2):
+        raise ValueError(f"{ctrl.name}: step must return u of shape {(batch, 2)}, got {u.shape}")
+    if zo.shape != (batch, ctrl.n_states):
+        raise ValueError(f"{ctrl.name}: step must return z_out of shape "
+                         f"{(batch, ctrl.n_states)}, got {zo.shape}")
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(zo))):
+        raise ValueError(f"{ctrl.name}: step returned non-finite values at a nominal state")
+    u2, _ = ctrl.step(0.0, x.copy(), xd.copy(), z.copy())
+    if not np.array_equal(u, np.asarray(u2)):
+        raise ValueError(f"{ctrl.name}: step is not a function of its arguments "
+                         "(two identical calls differ; keep state in z)")
+    s = np.asarray(ctrl.signals(0.0, x, xd, z))
+    if s.shape != (batch, len(ctrl.signal_names)):
+        raise ValueError(f"{ctrl.name}: signals must return shape "
+                         f"{(batch, len(ctrl.signal_names))}, got {s.shape}")
