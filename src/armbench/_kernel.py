@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._laws import call_law
 from .plants.two_link import xdot_kernel
 from .signals.program import signal_kernel
 
@@ -35,7 +36,7 @@ M_EFFORT, M_PEAK_U, M_TV_U = 20, 22, 24
 N_METRICS = 26
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _accumulate(m, t, w, e, u, up, first):
     for i in range(4):
         a = abs(e[i])
@@ -53,7 +54,7 @@ def _accumulate(m, t, w, e, u, up, first):
             m[M_TV_U + j] += abs(u[j] - up[j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ref_state(ref, t, out, v, dv):
     signal_kernel(ref, t, v, dv)
     out[0] = v[0]
@@ -62,8 +63,8 @@ def _ref_state(ref, t, out, v, dv):
     out[3] = dv[1]
 
 
-@njit(cache=True)
-def run_batch(law, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
+@njit(cache=True, error_model="numpy")
+def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
               t0, h, n_steps, rec_every, bound,
               t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div):
     """Integrate ``B`` arms over ``n_steps`` steps of size ``h``; see the module docstring.
@@ -132,7 +133,7 @@ def run_batch(law, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
                     signal_kernel(dist[b], t + h, d3[2], dv)
             # output at the major step t
             if mode == CONTINUOUS:
-                law(t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
+                call_law(law_id, t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
                     u, zo, sg)
                 uh[b, 0] = u[0]
                 uh[b, 1] = u[1]
@@ -141,7 +142,7 @@ def run_batch(law, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
                 for c in range(nz):
                     k1[4 + c] = zo[c]
             elif sample:
-                law(t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
+                call_law(law_id, t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
                     u, zo, sg)
                 uh[b, 0] = u[0]
                 uh[b, 1] = u[1]
@@ -189,7 +190,7 @@ def run_batch(law, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
                 for i in range(ny):
                     ys[i] = y[b, i] + frac * h * kp[i]
                 if mode == CONTINUOUS:
-                    law(t + frac * h, ys[:4], xd3[ti], d3[ti], ys[4:], cp, ref,
+                    call_law(law_id, t + frac * h, ys[:4], xd3[ti], d3[ti], ys[4:], cp, ref,
                         dist[0 if shared_d else b], u, zo, sg)
                     for c in range(nz):
                         ko[4 + c] = zo[c]
@@ -212,12 +213,3 @@ def run_batch(law, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
         if rec:
             ir += 1
     return ir
-
-
-@njit(cache=True)
-def hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig):
-    """Zero-order hold of ``u = z[0:2]``: lets Python controllers use the compiled loop."""
-    u[0] = z[0]
-    u[1] = z[1]
-    zout[0] = z[0]
-    zout[1] = z[1]

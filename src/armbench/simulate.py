@@ -18,7 +18,8 @@ import numpy as np
 
 from . import _kernel as K
 from . import metrics as M
-from .controllers.base import Controller, _apply_law
+from ._laws import HOLD, apply_law
+from .controllers.base import Controller
 from .integrators import RK4, AutoRK4
 from .plants.two_link import N_PARAMS, TwoLinkArm
 from .results import METRIC_NAMES, Convergence, Result, Status
@@ -96,7 +97,7 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     status = np.zeros(nb, dtype=np.int64)
     t_div = np.zeros(nb)
     z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
-    ir = K.run_batch(law.func, law.params, law.n_states, law.n_signals, mode, sps, ts,
+    ir = K.run_batch(law.law_id, law.params, law.n_states, law.n_signals, mode, sps, ts,
                      x0, z0, p, ref, dist, 0.0, h, n, rec_every, bound,
                      t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div)
     assert ir == nr
@@ -116,7 +117,7 @@ def _time_law(law, raw: _Raw, ref, dist, reps: int = 256) -> float:
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        _apply_law(law.func, 0.0, x, xd, d, z, law.params, ref, dist[0], u, zo, sg)
+        apply_law(law.law_id, 0.0, x, xd, d, z, law.params, ref, dist[0], u, zo, sg)
         best = min(best, (time.perf_counter() - t0) / reps)
     return best
 
@@ -231,7 +232,7 @@ def _hold_chunk(u, y, p, ref, dprog, t0, h, m, bound) -> _Raw:
     status = np.zeros(nb, dtype=np.int64)
     t_div = np.zeros(nb)
     z0 = np.ascontiguousarray(np.broadcast_to(u, (nb, 2)), dtype=float)
-    K.run_batch(K.hold_law, np.zeros(1), 2, 0, K.DISCRETE, m + 1, m * h,
+    K.run_batch(HOLD, np.zeros(1), 2, 0, K.DISCRETE, m + 1, m * h,
                 np.ascontiguousarray(y, dtype=float), z0, p, ref, dprog, t0, h, m, 1, bound,
                 t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div)
     return _Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)

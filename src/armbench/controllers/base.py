@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numba import njit
 
 __all__ = ["CompiledLaw", "Controller", "ControllerBase", "check_controller"]
 
@@ -53,14 +52,15 @@ class Controller(Protocol):
 class CompiledLaw:
     """A control law as a numba kernel for one arm.
 
-    ``func(t, x, xd, d, z, params, ref, dist, u, zout, sig)`` writes the torque into
+    ``law_id`` names the kernel (:mod:`armbench._laws`); the kernel
+    ``law(t, x, xd, d, z, params, ref, dist, u, zout, sig)`` writes the torque into
     ``u[0:2]``, ``dz/dt`` (continuous law) or the next state (``discrete``) into
     ``zout`` and the recorded signals into ``sig``.  ``ref`` and ``dist`` are the
     signal programs, for laws that look ahead (MPC preview); ``d`` is the current
     disturbance, for laws that measure it.
     """
 
-    func: Any
+    law_id: int
     params: np.ndarray
     n_states: int = 0
     n_signals: int = 0
@@ -94,12 +94,6 @@ class ControllerBase:
         return None
 
 
-@njit(cache=True)
-def _apply_law(func, t, x, xd, d, z, params, ref, dist, u, zout, sig):
-    for i in range(x.shape[0]):
-        func(t, x[i], xd[i], d[i], z[i], params, ref, dist, u[i], zout[i], sig[i])
-
-
 class CompiledController(ControllerBase):
     """Base of the built-in controllers: ``step`` and ``signals`` run :meth:`compiled`."""
 
@@ -120,7 +114,9 @@ class CompiledController(ControllerBase):
         u = np.empty((b, 2))
         zout = np.empty((b, law.n_states))
         sig = np.empty((b, law.n_signals))
-        _apply_law(law.func, float(t), x, xd, d, z, law.params, ref, dist, u, zout, sig)
+        from .._laws import apply_law
+
+        apply_law(law.law_id, float(t), x, xd, d, z, law.params, ref, dist, u, zout, sig)
         return u, zout, sig
 
     def step(self, t, x, x_d, z):

@@ -45,7 +45,7 @@ class PIDGains:
 PAPER_GAINS = (PIDGains(86.40, 518.48, 2.54, 119.91002), PIDGains(13.0, 0.0, 9.0, 9.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pid_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
     """``z = [I1, f1, I2, f2]``; ``p = [kp, ki, kd, n] * 2 + [umax1, umax2]``."""
     for j in range(2):
@@ -104,7 +104,7 @@ class PID(CompiledController):
         params = []
         for g in self.gains:
             params += [g.kp, g.ki, g.kd, g.n]
-        self._law = CompiledLaw(pid_law, np.array(params + list(self.u_max)), n_states=4,
+        self._law = CompiledLaw(1, np.array(params + list(self.u_max)), n_states=4,
                                 n_signals=0, discrete=False, z0=np.zeros(4))
 
     def compiled(self) -> CompiledLaw:

@@ -50,3 +50,70 @@ def _build_pid(name: str, s: dict) -> PID:
 TYPES: dict[str, ControllerType] = {
     "pid": ControllerType(_resolve_pid, _build_pid),
 }
+
+
+def _resolve_fuzzy(key: str, d: dict, base_dir: Path | None) -> dict:
+    from ..studies.scenario import ScenarioError, _no_unknown, _number
+    from .fuzzy.paper import DEFAULT_DESIGN
+
+    _no_unknown(key, d, ["q_range", "qdot_range", "k1_range", "k3_range", "fis", "schedule_on",
+                         "sample_time", "mode", "n_points"])
+    out: dict[str, Any] = {}
+    if "fis" in d:
+        files = d["fis"]
+        if isinstance(files, str):
+            files = [files]
+        if not (isinstance(files, list) and 1 <= len(files) <= 2
+                and all(isinstance(f, str) for f in files)):
+            raise ScenarioError(f"{key}.fis: must be a path or a list of one or two paths")
+        paths = []
+        for f in files:
+            p = Path(f)
+            if not p.is_absolute() and base_dir is not None:
+                p = base_dir / p
+            if not p.is_file():
+                raise ScenarioError(f"{key}.fis: file {str(p)!r} not found")
+            paths.append(str(p.resolve()))
+        for k in ("q_range", "qdot_range", "k1_range", "k3_range"):
+            if k in d:
+                raise ScenarioError(f"{key}.{k}: not allowed with fis (the file defines the universes)")
+        out["fis"] = paths
+    else:
+        for k in ("q_range", "qdot_range", "k1_range", "k3_range"):
+            v = d.get(k, list(getattr(DEFAULT_DESIGN, k)))
+            if not (isinstance(v, list) and len(v) == 2):
+                raise ScenarioError(f"{key}.{k}: must be [lo, hi]")
+            lo = _number(f"{key}.{k}[0]", v[0])
+            hi = _number(f"{key}.{k}[1]", v[1])
+            if not hi > lo:
+                raise ScenarioError(f"{key}.{k}: needs hi > lo, got [{lo:g}, {hi:g}]")
+            out[k] = [lo, hi]
+    sched = d.get("schedule_on", "state")
+    if sched not in ("state", "error"):
+        raise ScenarioError(f"{key}.schedule_on: must be 'state' or 'error', got {sched!r}")
+    out["schedule_on"] = sched
+    mode = d.get("mode", "exact")
+    if mode not in ("exact", "matlab"):
+        raise ScenarioError(f"{key}.mode: must be 'exact' or 'matlab', got {mode!r}")
+    out["mode"] = mode
+    n = d.get("n_points", 101)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 3:
+        raise ScenarioError(f"{key}.n_points: must be an integer >= 3, got {n!r}")
+    out["n_points"] = n
+    out["sample_time"] = _number(f"{key}.sample_time", d.get("sample_time", 0.0), lo=0.0)
+    return out
+
+
+def _build_fuzzy(name: str, s: dict):
+    from .fuzzy import FuzzyDesign, FuzzyGainScheduler, read_fis
+
+    opts = {"mode": s["mode"], "n_points": s["n_points"]}
+    if "fis" in s:
+        systems = tuple(read_fis(p, **opts) for p in s["fis"])
+        return FuzzyGainScheduler(systems, s["schedule_on"], s["sample_time"], name=name)
+    design = FuzzyDesign(*(tuple(s[k]) for k in ("q_range", "qdot_range", "k1_range", "k3_range")))
+    return FuzzyGainScheduler.from_design(design, schedule_on=s["schedule_on"],
+                                          sample_time=s["sample_time"], name=name, **opts)
+
+
+TYPES["fuzzy"] = ControllerType(_resolve_fuzzy, _build_fuzzy)

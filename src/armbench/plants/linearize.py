@@ -51,7 +51,7 @@ def paper_model() -> LinearModel:
     return LinearModel(A, B, E, 0.0, "paper")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def jacobian_kernel(x, u0, u1, d0, d1, p, A, B):
     """``A = df/dx`` and ``B = df/du`` (= ``df/dd``) of the plant at ``(x, u, d)``, no Coulomb."""
     q2, w1, w2 = x[2], x[1], x[3]
@@ -114,7 +114,7 @@ def jacobian(arm: TwoLinkArm | None = None, x=(0.0, 0.0, math.pi / 2, 0.0), u=(0
     return LinearModel(A, B, B.copy(), 0.0, "jacobian")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def expm_kernel(a):
     """Matrix exponential by scaling and squaring with a degree-18 Taylor series."""
     n = a.shape[0]
@@ -138,7 +138,7 @@ def expm_kernel(a):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zoh_kernel(A, B, dt):
     """``(Ad, Bd)`` of the zero-order-hold discretisation of ``(A, B)`` at ``dt``."""
     n, m = B.shape

@@ -64,7 +64,7 @@ class TwoLinkParams:
         return np.array([*astuple(self), friction_eps], dtype=np.float64)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sgn(v: float, eps: float) -> float:
     if eps > 0.0:
         return math.tanh(v / eps)
@@ -75,7 +75,7 @@ def _sgn(v: float, eps: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def xdot_kernel(x, u0, u1, d0, d1, p, out):
     """State derivative of one arm, written into ``out[0:4]`` (eq. 1 solved for qddot).
 
@@ -106,7 +106,7 @@ def xdot_kernel(x, u0, u1, d0, d1, p, out):
     out[3] = (m11 * r2 - m12 * r1) / det
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dynamics_batch(x, u, d, p, out):
     tmp = np.empty(4)
     for i in range(x.shape[0]):

@@ -29,7 +29,7 @@ WIDTH = 9
 KIND, CHANNEL, A, B, C, D, T_ON, T_OFF, GAIN = range(WIDTH)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def signal_kernel(prog, t, val, der):
     """Evaluate a program at time ``t``: values into ``val[0:2]``, derivatives into ``der[0:2]``."""
     val[0] = 0.0
@@ -66,7 +66,7 @@ def signal_kernel(prog, t, val, der):
                 val[ch] += g * row[2] / row[3]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_many(prog, t, val, der):
     v = np.empty(2)
     dv = np.empty(2)

@@ -1,0 +1,44 @@
+"""Dispatch from a law id to the compiled control laws of the built-in controllers.
+
+The compiled loop calls laws through :func:`call_law` rather than taking a function
+argument, so that numba can cache the loop on disk (a function-typed argument
+defeats its cache).  Adding a built-in law means adding one branch here.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from .controllers.fuzzy.law import fuzzy_law
+from .controllers.mpc_law import mpc_law
+from .controllers.pid import pid_law
+
+HOLD, PID, FUZZY, MPC = 0, 1, 2, 3
+
+
+@njit(cache=True, error_model="numpy")
+def hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig):
+    """Zero-order hold of ``u = z[0:2]``: lets Python controllers use the compiled loop."""
+    u[0] = z[0]
+    u[1] = z[1]
+    zout[0] = z[0]
+    zout[1] = z[1]
+
+
+@njit(cache=True, error_model="numpy")
+def call_law(law_id, t, x, xd, d, z, params, ref, dist, u, zout, sig):
+    if law_id == PID:
+        pid_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
+    elif law_id == FUZZY:
+        fuzzy_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
+    elif law_id == MPC:
+        mpc_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
+    else:
+        hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
+
+
+@njit(cache=True, error_model="numpy")
+def apply_law(law_id, t, x, xd, d, z, params, ref, dist, u, zout, sig):
+    """Evaluate a law for each arm of a batch (rows of every array but ``params``)."""
+    for i in range(x.shape[0]):
+        call_law(law_id, t, x[i], xd[i], d[i], z[i], params, ref, dist, u[i], zout[i], sig[i])

@@ -1,0 +1,87 @@
+"""The robust fuzzy gain-scheduled controller (eq. 8, Tables I-II; SPEC section 4)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..base import CompiledController, CompiledLaw
+from .fis import read_fis
+from .mamdani import FIS
+from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
+
+__all__ = ["FuzzyGainScheduler"]
+
+
+class FuzzyGainScheduler(CompiledController):
+    """``u1 = -K1 e1``, ``u2 = -K3 e3`` with gains from Mamdani schedulers.
+
+    Parameters
+    ----------
+    systems:
+        Two single-output systems (K1 from ``(x1, x2)``, K3 from ``(x3, x4)``) or one
+        system with four inputs ``x1..x4`` and two outputs ``(K1, K3)``.  Default:
+        :func:`~armbench.controllers.fuzzy.paper.paper_systems`.
+    schedule_on:
+        ``"state"`` (the paper: the scheduler reads the states) or ``"error"``.
+    sample_time:
+        ``0`` for the continuous block (default) or a sample time in s.
+    """
+
+    n_states = 0
+    signal_names = ("K1", "K3", "no_fire")
+
+    def __init__(self, systems: tuple[FIS, ...] | None = None, schedule_on: str = "state",
+                 sample_time: float = 0.0, name: str = "fuzzy") -> None:
+        systems = tuple(systems) if systems is not None else paper_systems()
+        if schedule_on not in ("state", "error"):
+            raise ValueError(f"fuzzy.schedule_on: must be 'state' or 'error', got {schedule_on!r}")
+        if not (sample_time >= 0 and math.isfinite(sample_time)):
+            raise ValueError(f"fuzzy.sample_time: must be >= 0 s, got {sample_time}")
+        if len(systems) == 2:
+            for i, s in enumerate(systems):
+                if len(s.inputs) != 2 or len(s.outputs) != 1:
+                    raise ValueError(f"fuzzy.systems[{i}]: each of two systems needs 2 inputs "
+                                     f"and 1 output, {s.name!r} has {len(s.inputs)} and "
+                                     f"{len(s.outputs)}")
+        elif len(systems) == 1:
+            s = systems[0]
+            if len(s.inputs) != 4 or len(s.outputs) != 2:
+                raise ValueError(f"fuzzy.systems: a single system needs 4 inputs (x1..x4) and "
+                                 f"2 outputs (K1, K3), {s.name!r} has {len(s.inputs)} and "
+                                 f"{len(s.outputs)}")
+        else:
+            raise ValueError("fuzzy.systems: give one or two systems")
+        self.systems = systems
+        self.schedule_on = schedule_on
+        self.sample_time = float(sample_time)
+        self.discrete = False
+        self.name = name
+        parts = [np.array([1.0 if schedule_on == "error" else 0.0, float(len(systems))])]
+        for s in systems:
+            parts += [np.array([float(s.packed.size)]), s.packed]
+        self._law = CompiledLaw(2, np.concatenate(parts), n_states=0, n_signals=3)
+
+    @classmethod
+    def from_design(cls, design: FuzzyDesign = DEFAULT_DESIGN, **kw) -> FuzzyGainScheduler:
+        """The paper's tables with the universes of ``design``."""
+        fis_opts = {k: kw.pop(k) for k in ("mode", "n_points") if k in kw}
+        return cls(paper_systems(design, **fis_opts), **kw)
+
+    @classmethod
+    def from_fis(cls, *paths: str | Path, **kw) -> FuzzyGainScheduler:
+        """Schedulers read from MATLAB .fis files (one or two)."""
+        return cls(tuple(read_fis(p) for p in paths), **kw)
+
+    def compiled(self) -> CompiledLaw:
+        return self._law
+
+    def gains(self, x) -> np.ndarray:
+        """Scheduled gains ``(N, 2)`` = ``(K1, K3)`` at states ``x (N, 4)``."""
+        x = np.asarray(x, dtype=float).reshape(-1, 4)
+        if len(self.systems) == 2:
+            return np.column_stack([self.systems[0].evaluate(x[:, 0:2])[:, 0],
+                                    self.systems[1].evaluate(x[:, 2:4])[:, 0]])
+        return self.systems[0].evaluate(x)

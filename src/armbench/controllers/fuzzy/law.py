@@ -1,0 +1,48 @@
+"""The robust fuzzy control law, eq. (8): ``u_j = -K_(2j-1) e_(2j-1)``, ``e = x - x_d``.
+
+The gains come from Mamdani schedulers evaluated at every call.  Packed parameters:
+``[schedule_on, n_systems, len_1, fis_1..., (len_2, fis_2...)]`` where
+``schedule_on`` is 0 for the states (the paper: inputs x1..x4) or 1 for the errors, and
+``n_systems`` is 2 (K1 from (x1, x2), K3 from (x3, x4)) or 1 (one system with four
+inputs and two outputs).  Signals: ``K1``, ``K3`` and ``no_fire`` (bit mask).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .kernel import H_WORK, fis_eval
+
+
+@njit(cache=True, error_model="numpy")
+def fuzzy_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+    on_error = p[0] > 0.5
+    nsys = int(p[1])
+    s = np.empty(4)
+    for i in range(4):
+        s[i] = x[i] - xd[i] if on_error else x[i]
+    k = np.empty(2)
+    mask = 0
+    if nsys == 2:
+        n1 = int(p[2])
+        f1 = p[3:3 + n1]
+        n2 = int(p[3 + n1])
+        f2 = p[4 + n1:4 + n1 + n2]
+        o = np.empty(1)
+        work = np.empty(int(max(f1[H_WORK], f2[H_WORK])))
+        mask |= fis_eval(f1, s[0:2], o, work)
+        k[0] = o[0]
+        m2 = fis_eval(f2, s[2:4], o, work)
+        mask |= m2 << 1
+        k[1] = o[0]
+    else:
+        n1 = int(p[2])
+        f1 = p[3:3 + n1]
+        work = np.empty(int(f1[H_WORK]))
+        mask = fis_eval(f1, s, k, work)
+    u[0] = -k[0] * (x[0] - xd[0])
+    u[1] = -k[1] * (x[2] - xd[2])
+    sig[0] = k[0]
+    sig[1] = k[1]
+    sig[2] = float(mask)

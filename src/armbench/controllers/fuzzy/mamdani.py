@@ -1,0 +1,251 @@
+"""Mamdani fuzzy inference systems: a frozen description and a compiled evaluator.
+
+A :class:`FIS` holds variables, membership functions and rules the way MATLAB's
+Fuzzy Logic Toolbox does (rule indices are 1-based; 0 means "any", a negative index
+means NOT).  :meth:`FIS.evaluate` maps inputs ``(N, n_inputs)`` to outputs
+``(N, n_outputs)`` with no per-point Python loop.
+
+Defined behaviour at the edges: inputs outside a universe are clipped to it
+(``clip_inputs``); where no rule fires for an output, the output takes its
+``no_fire`` value (default: the middle of its universe) and :meth:`evaluate_full`
+reports it in a mask, never a crash, a ``nan`` or a silent zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import kernel as K
+from .membership import MF_CODES, PIECEWISE_LINEAR, validate_mf
+
+__all__ = ["FIS", "MF", "Rule", "Variable"]
+
+_AND = {"min": K.AND_MIN, "prod": K.AND_PROD}
+_OR = {"max": K.OR_MAX, "probor": K.OR_PROBOR}
+_IMP = {"min": K.IMP_MIN, "prod": K.IMP_PROD}
+_AGG = {"max": K.AGG_MAX, "sum": K.AGG_SUM, "probor": K.AGG_PROBOR}
+_DEFUZZ = {"centroid": K.DF_CENTROID, "bisector": K.DF_BISECTOR, "mom": K.DF_MOM,
+           "som": K.DF_SOM, "lom": K.DF_LOM}
+_MODES = {"exact": K.MODE_EXACT, "matlab": K.MODE_MATLAB}
+
+
+@dataclass(frozen=True)
+class MF:
+    """A membership function: ``type`` is one of :data:`MF_CODES`, MATLAB parameters."""
+
+    name: str
+    type: str
+    params: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", validate_mf(self.type, self.params, f"mf {self.name!r}"))
+
+
+@dataclass(frozen=True)
+class Variable:
+    """An input or output variable with its universe ``range`` and membership functions."""
+
+    name: str
+    range: tuple[float, float]
+    mfs: tuple[MF, ...]
+
+    def __post_init__(self) -> None:
+        lo, hi = (float(v) for v in self.range)
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ValueError(f"variable {self.name!r}: range must be [lo, hi] with hi > lo, "
+                             f"got {self.range}")
+        object.__setattr__(self, "range", (lo, hi))
+        object.__setattr__(self, "mfs", tuple(self.mfs))
+        if not self.mfs:
+            raise ValueError(f"variable {self.name!r}: needs at least one membership function")
+
+
+@dataclass(frozen=True)
+class Rule:
+    """``antecedent`` (one index per input) and ``consequent`` (one per output).
+
+    Indices are 1-based membership-function numbers, 0 for "any"/"none", negative for
+    NOT; ``connection`` is 1 for AND, 2 for OR (as in .fis files).
+    """
+
+    antecedent: tuple[int, ...]
+    consequent: tuple[int, ...]
+    weight: float = 1.0
+    connection: int = 1
+
+
+@dataclass(frozen=True, eq=False)
+class FIS:
+    """A Mamdani system; defaults are MATLAB's (min, max, min, max, centroid)."""
+
+    name: str
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    rules: tuple[Rule, ...]
+    and_method: str = "min"
+    or_method: str = "max"
+    imp_method: str = "min"
+    agg_method: str = "max"
+    defuzz_method: str = "centroid"
+    mode: str = "exact"
+    n_points: int = 101
+    clip_inputs: bool = True
+    no_fire: tuple[float, ...] | None = None
+    _flat: np.ndarray = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "inputs", tuple(self.inputs))
+        object.__setattr__(self, "outputs", tuple(self.outputs))
+        object.__setattr__(self, "rules", tuple(self.rules))
+        for key, table, v in (("and_method", _AND, self.and_method),
+                              ("or_method", _OR, self.or_method),
+                              ("imp_method", _IMP, self.imp_method),
+                              ("agg_method", _AGG, self.agg_method),
+                              ("defuzz_method", _DEFUZZ, self.defuzz_method),
+                              ("mode", _MODES, self.mode)):
+            if v not in table:
+                raise ValueError(f"fis {self.name!r}: {key} must be one of "
+                                 f"{', '.join(table)}, got {v!r}")
+        if not self.inputs or not self.outputs:
+            raise ValueError(f"fis {self.name!r}: needs at least one input and one output")
+        if not (isinstance(self.n_points, int) and self.n_points >= 3):
+            raise ValueError(f"fis {self.name!r}: n_points must be an integer >= 3")
+        for i, r in enumerate(self.rules):
+            where = f"fis {self.name!r} rule {i + 1}"
+            if len(r.antecedent) != len(self.inputs) or len(r.consequent) != len(self.outputs):
+                raise ValueError(f"{where}: needs {len(self.inputs)} antecedent and "
+                                 f"{len(self.outputs)} consequent indices")
+            for v, k in zip(self.inputs + self.outputs, r.antecedent + r.consequent):
+                if abs(k) > len(v.mfs):
+                    raise ValueError(f"{where}: index {k} exceeds the {len(v.mfs)} "
+                                     f"membership functions of {v.name!r}")
+            if r.connection not in (1, 2):
+                raise ValueError(f"{where}: connection must be 1 (AND) or 2 (OR)")
+            if not (0.0 <= r.weight <= 1.0):
+                raise ValueError(f"{where}: weight must be in [0, 1], got {r.weight}")
+        nf = self.no_fire
+        if nf is None:
+            nf = tuple(0.5 * (v.range[0] + v.range[1]) for v in self.outputs)
+        nf = tuple(float(v) for v in nf)
+        if len(nf) != len(self.outputs) or not all(math.isfinite(v) for v in nf):
+            raise ValueError(f"fis {self.name!r}: no_fire needs one finite value per output")
+        object.__setattr__(self, "no_fire", nf)
+        object.__setattr__(self, "_flat", self._pack())
+
+    # ---------------------------------------------------------------- packing
+    def _pack(self) -> np.ndarray:
+        variables = self.inputs + self.outputs
+        nin, nout, nr = len(self.inputs), len(self.outputs), len(self.rules)
+        nmf = sum(len(v.mfs) for v in variables)
+        parts: list[np.ndarray] = []
+        header = np.zeros(K.HEADER)
+        header[:K.H_NMF + 1] = [nin, nout, nr, _AND[self.and_method], _OR[self.or_method],
+                                _IMP[self.imp_method], _AGG[self.agg_method],
+                                _DEFUZZ[self.defuzz_method], _MODES[self.mode],
+                                self.n_points, 1.0 if self.clip_inputs else 0.0, nmf]
+        ranges = np.array([b for v in variables for b in v.range])
+        vstart = np.cumsum([0] + [len(v.mfs) for v in variables])[:-1].astype(float)
+        mftype = np.array([MF_CODES[m.type] for v in variables for m in v.mfs], dtype=float)
+        mfpar = np.zeros((nmf, 4))
+        for j, m in enumerate(m for v in variables for m in v.mfs):
+            mfpar[j, :len(m.params)] = m.params
+        ant = np.array([r.antecedent for r in self.rules], dtype=float).reshape(nr, nin)
+        cons = np.array([r.consequent for r in self.rules], dtype=float).reshape(nr, nout)
+        w = np.array([r.weight for r in self.rules], dtype=float)
+        conn = np.array([r.connection for r in self.rules], dtype=float)
+        exact = np.array([
+            1.0 if (all(MF_CODES[m.type] in PIECEWISE_LINEAR for m in v.mfs)
+                    and self.agg_method in ("max", "sum")) else 0.0
+            for v in self.outputs])
+        blocks = [(K.H_RANGES, ranges), (K.H_VSTART, vstart), (K.H_MFTYPE, mftype),
+                  (K.H_MFPAR, mfpar.ravel()), (K.H_ANT, ant.ravel()), (K.H_CONS, cons.ravel()),
+                  (K.H_W, w), (K.H_CONN, conn), (K.H_DEFAULT, np.array(self.no_fire)),
+                  (K.H_EXACT, exact)]
+        n_terms = nr
+        if self.agg_method == "max":
+            n_terms = min(nr, 2 * max(len(v.mfs) for v in self.outputs))
+        header[K.H_WORK] = K.work_size(nr, max(n_terms, 1), sum(len(v.mfs) for v in self.inputs))
+        off = K.HEADER
+        for slot, arr in blocks:
+            header[slot] = off
+            parts.append(arr)
+            off += arr.size
+        return np.concatenate([header] + parts)
+
+    @property
+    def packed(self) -> np.ndarray:
+        """The float64 vector the compiled kernels read."""
+        return self._flat
+
+    def with_(self, **changes) -> FIS:
+        """A copy with fields changed (for example ``mode="matlab"``)."""
+        return replace(self, _flat=None, **changes)
+
+    # ------------------------------------------------------------- evaluation
+    def _inputs(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[None]
+        if x.ndim != 2 or x.shape[1] != len(self.inputs):
+            raise ValueError(f"fis {self.name!r}: inputs must have shape (N, {len(self.inputs)}),"
+                             f" got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"fis {self.name!r}: inputs must be finite")
+        return np.ascontiguousarray(x)
+
+    def evaluate_full(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs ``(N, n_outputs)`` and a boolean mask ``(N, n_outputs)``: no rule fired."""
+        x = self._inputs(x)
+        out = np.empty((x.shape[0], len(self.outputs)))
+        masks = np.empty(x.shape[0], dtype=np.int64)
+        K.fis_eval_batch(self._flat, x, out, masks)
+        bits = (masks[:, None] >> np.arange(len(self.outputs))[None]) & 1
+        return out, bits.astype(bool)
+
+    def evaluate(self, x) -> np.ndarray:
+        """Crisp outputs ``(N, n_outputs)`` for inputs ``(N, n_inputs)``."""
+        return self.evaluate_full(x)[0]
+
+    def activations(self, x) -> np.ndarray:
+        """Firing strength of every rule, weight included: ``(N, n_rules)``."""
+        x = self._inputs(x)
+        alpha = np.empty((x.shape[0], len(self.rules)))
+        K.fis_firing_batch(self._flat, x, alpha)
+        return alpha
+
+    def aggregate(self, x, output: int = 0, ys=None) -> tuple[np.ndarray, np.ndarray]:
+        """The aggregated output set on a grid: ``(ys, g)`` with ``g (N, len(ys))``."""
+        x = self._inputs(x)
+        lo, hi = self.outputs[output].range
+        ys = np.linspace(lo, hi, 1001) if ys is None else np.asarray(ys, dtype=float)
+        g = np.empty((x.shape[0], ys.size))
+        K.fis_aggregate_batch(self._flat, x, output, np.ascontiguousarray(ys), g)
+        return ys, g
+
+    def rule_text(self, i: int) -> str:
+        """Rule ``i`` (0-based) in words: ``IF q1 is VS AND q1dot is S THEN K1 is VS (1)``."""
+        r = self.rules[i]
+        conj = " AND " if r.connection == 1 else " OR "
+
+        def lab(v: Variable, k: int) -> str:
+            s = v.mfs[abs(k) - 1].name
+            return f"{v.name} is {'not ' if k < 0 else ''}{s}"
+
+        ants = [lab(v, k) for v, k in zip(self.inputs, r.antecedent) if k != 0]
+        cons = [lab(v, k) for v, k in zip(self.outputs, r.consequent) if k != 0]
+        return f"IF {conj.join(ants)} THEN {', '.join(cons)} ({r.weight:g})"
+
+    def activation_report(self, x) -> list[dict]:
+        """For one input vector: each rule that fired, its text and strength, strongest first."""
+        x = self._inputs(x)
+        if x.shape[0] != 1:
+            raise ValueError("activation_report: give one input vector")
+        alpha = self.activations(x)[0]
+        out, nofire = self.evaluate_full(x)
+        rows = [{"rule": i + 1, "text": self.rule_text(i), "strength": float(a)}
+                for i, a in enumerate(alpha) if a > 0]
+        rows.sort(key=lambda r: -r["strength"])
+        return rows

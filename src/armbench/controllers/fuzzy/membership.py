@@ -1,0 +1,157 @@
+"""Membership functions with MATLAB's parameter conventions.
+
+=========  ==============================  ====
+name       parameters                      code
+=========  ==============================  ====
+trimf      ``[a, b, c]`` feet and peak      0
+trapmf     ``[a, b, c, d]``                 1
+gaussmf    ``[sigma, c]``                   2
+gauss2mf   ``[sig1, c1, sig2, c2]``         3
+gbellmf    ``[a, b, c]``                    4
+sigmf      ``[a, c]``                       5
+zmf        ``[a, b]``                       6
+smf        ``[a, b]``                       7
+=========  ==============================  ====
+
+``trimf`` and ``trapmf`` are piecewise linear: the exact centroid applies to them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["MF_CODES", "MF_NPARAMS", "PIECEWISE_LINEAR", "mf_value", "mf_vertices"]
+
+MF_CODES = {"trimf": 0, "trapmf": 1, "gaussmf": 2, "gauss2mf": 3, "gbellmf": 4, "sigmf": 5,
+            "zmf": 6, "smf": 7}
+MF_NPARAMS = {"trimf": 3, "trapmf": 4, "gaussmf": 2, "gauss2mf": 4, "gbellmf": 3, "sigmf": 2,
+              "zmf": 2, "smf": 2}
+PIECEWISE_LINEAR = (0, 1)
+
+
+@njit(cache=True, error_model="numpy")
+def _z(x, a, b):
+    if x <= a:
+        return 1.0
+    if x >= b:
+        return 0.0
+    m = 0.5 * (a + b)
+    if x <= m:
+        s = (x - a) / (b - a)
+        return 1.0 - 2.0 * s * s
+    s = (x - b) / (b - a)
+    return 2.0 * s * s
+
+
+@njit(cache=True, error_model="numpy")
+def _mf_smooth(code, p0, p1, p2, p3, x):
+    if code == 2:
+        s = (x - p1) / p0
+        return math.exp(-0.5 * s * s)
+    if code == 3:
+        v = 1.0
+        if x < p1:
+            s = (x - p1) / p0
+            v *= math.exp(-0.5 * s * s)
+        if x > p3:
+            s = (x - p3) / p2
+            v *= math.exp(-0.5 * s * s)
+        return v
+    if code == 4:
+        return 1.0 / (1.0 + abs((x - p2) / p0) ** (2.0 * p1))
+    if code == 5:
+        return 1.0 / (1.0 + math.exp(-p0 * (x - p1)))
+    if code == 6:
+        return _z(x, p0, p1)
+    if code == 7:
+        return 1.0 - _z(x, p0, p1)
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mf_value(code, p, o, x):
+    """Membership of ``x`` in the function ``code`` with parameters ``p[o:o + 4]``.
+
+    The piecewise-linear shapes are evaluated inline; the others in a separate call.
+    """
+    if code == 0:
+        a = p[o]
+        b = p[o + 1]
+        c = p[o + 2]
+        if x < a or x > c:
+            return 0.0
+        if x < b:
+            return (x - a) / (b - a)
+        if x == b:
+            return 1.0
+        return (c - x) / (c - b)
+    if code == 1:
+        a = p[o]
+        b = p[o + 1]
+        c = p[o + 2]
+        d = p[o + 3]
+        if x < a or x > d:
+            return 0.0
+        if x < b:
+            return (x - a) / (b - a)
+        if x <= c:
+            return 1.0
+        if x < d:
+            return (d - x) / (d - c)
+        return 1.0 if c == d else 0.0
+    return _mf_smooth(code, p[o], p[o + 1], p[o + 2], p[o + 3], x)
+
+
+@njit(cache=True, error_model="numpy")
+def mf_vertices(code, p, out):
+    """Breakpoints of a piecewise-linear function into ``out``; returns their count."""
+    if code == 0:
+        out[0] = p[0]
+        out[1] = p[1]
+        out[2] = p[2]
+        return 3
+    if code == 1:
+        for i in range(4):
+            out[i] = p[i]
+        return 4
+    return 0
+
+
+def evaluate_mf(name: str, params, x) -> np.ndarray:
+    """Membership values of a named function at ``x`` (any shape)."""
+    code = MF_CODES[name]
+    p = np.asarray(params, dtype=float)
+    xs = np.asarray(x, dtype=float)
+    flat = xs.reshape(-1)
+    pp = np.zeros(4)
+    pp[:p.size] = p
+    out = np.array([mf_value(code, pp, 0, v) for v in flat])
+    return out.reshape(xs.shape)
+
+
+def validate_mf(name: str, params, where: str) -> tuple[float, ...]:
+    """Check a function's name and parameters; returns the parameters as floats."""
+    if name not in MF_CODES:
+        raise ValueError(f"{where}: unknown membership function {name!r} "
+                         f"(allowed: {', '.join(MF_CODES)})")
+    p = tuple(float(v) for v in params)
+    if len(p) != MF_NPARAMS[name]:
+        raise ValueError(f"{where}: {name} takes {MF_NPARAMS[name]} parameters, got {len(p)}")
+    if not all(math.isfinite(v) for v in p):
+        raise ValueError(f"{where}: parameters must be finite, got {p}")
+    if name == "trimf" and not (p[0] <= p[1] <= p[2] and p[0] < p[2]):
+        raise ValueError(f"{where}: trimf needs a <= b <= c and a < c, got {p}")
+    if name == "trapmf" and not (p[0] <= p[1] <= p[2] <= p[3] and p[0] < p[3]):
+        raise ValueError(f"{where}: trapmf needs a <= b <= c <= d and a < d, got {p}")
+    if name in ("gaussmf",) and not p[0] != 0:
+        raise ValueError(f"{where}: gaussmf sigma must be nonzero, got {p}")
+    if name == "gauss2mf" and not (p[0] != 0 and p[2] != 0):
+        raise ValueError(f"{where}: gauss2mf sigmas must be nonzero, got {p}")
+    if name == "gbellmf" and not p[0] != 0:
+        raise ValueError(f"{where}: gbellmf width a must be nonzero, got {p}")
+    if name in ("zmf", "smf") and not p[0] < p[1]:
+        raise ValueError(f"{where}: {name} needs a < b, got {p}")
+    return p
