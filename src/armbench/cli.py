@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -31,7 +31,7 @@ def _progress() -> Progress:
                     console=err, transient=True, disable=not err.is_terminal)
 
 
-def _scenario(path: Optional[Path]):
+def _scenario(path: Path | None):
     from .studies.scenario import builtin_scenario, load_scenario
 
     if path is None:
@@ -39,7 +39,7 @@ def _scenario(path: Optional[Path]):
     return load_scenario(path)
 
 
-def _apply_overrides(sc, preset: Optional[str], t_final: Optional[float]):
+def _apply_overrides(sc, preset: str | None, t_final: float | None):
     changes = {}
     if preset is not None:
         changes["integrator"] = {"preset": preset}
@@ -57,12 +57,16 @@ def _apply_overrides(sc, preset: Optional[str], t_final: Optional[float]):
     return Scenario.from_dict(d)
 
 
+_SCENARIO_HELP = "Scenario TOML file; default: the built-in paper scenario."
+_OUT_HELP = "Results folder, replaced as a whole (never a mix of old and new files)."
+
+
 @app.command()
 def run(
-    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario TOML file; default: the built-in paper scenario.")] = None,
-    out_dir: Annotated[Path, typer.Option("--out", help="Results folder (replaced as a whole).")] = Path("results/run"),
-    preset: Annotated[Optional[str], typer.Option(help="Integrator preset: default or simulink.")] = None,
-    t_final: Annotated[Optional[float], typer.Option("--t-final", help="Final time in s.")] = None,
+    scenario: Annotated[Path | None, typer.Argument(help=_SCENARIO_HELP)] = None,
+    out_dir: Annotated[Path, typer.Option("--out", help=_OUT_HELP)] = Path("results/run"),
+    preset: Annotated[str | None, typer.Option(help="Integrator preset: default or simulink.")] = None,
+    t_final: Annotated[float | None, typer.Option("--t-final", help="Final time in s.")] = None,
 ) -> None:
     """Simulate every controller of a scenario; write metrics.json, CSVs and the resolved scenario."""
     from .studies.run import run_scenario, write_run
@@ -96,6 +100,11 @@ def version() -> None:
     out.print(__version__)
 
 
+def _line(msg: str) -> None:
+    """One line on stderr, never wrapped."""
+    print(" ".join(str(msg).split()), file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: maps bad input to exit 2 and internal failures to exit 1."""
     from .studies.outputs import OutputError
@@ -103,23 +112,20 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         app(args=argv, standalone_mode=False)
-    except (ScenarioError, OutputError, UserError) as exc:
-        err.print(f"error: {exc}", markup=False, highlight=False)
+    except (ScenarioError, OutputError, UserError, ValueError) as exc:
+        _line(f"error: {exc}")
         sys.exit(2)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except typer.Abort:
-        err.print("aborted", markup=False)
+    except (typer.Abort, KeyboardInterrupt):
+        _line("aborted")
         sys.exit(130)
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            err.print(f"error: {exc.format_message()}", markup=False, highlight=False)
+    except Exception as exc:
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # usage errors
+            _line(f"error: {exc.format_message()}")
             sys.exit(exc.exit_code)
         if os.environ.get("ARMBENCH_DEBUG"):
             raise
-        err.print(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)",
-                  markup=False, highlight=False)
+        _line(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)")
         sys.exit(1)
     sys.exit(0)

@@ -78,4 +78,4 @@ def preset(name: str) -> RK4 | AutoRK4:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(f"integrator.preset: must be one of {sorted(PRESETS)}, got {name!r}")
+        raise ValueError(f"integrator.preset: must be one of {sorted(PRESETS)}, got {name!r}") from None

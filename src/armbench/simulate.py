@@ -24,7 +24,7 @@ from .integrators import RK4, AutoRK4
 from .plants.two_link import N_PARAMS, TwoLinkArm
 from .results import METRIC_NAMES, Convergence, Result, Status
 from .signals import Signal, paper_disturbance, paper_reference
-from .signals.program import WIDTH, evaluate
+from .signals.program import WIDTH
 
 __all__ = ["BatchResult", "simulate", "simulate_batch"]
 

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .pid import PAPER_GAINS, PID, PIDGains
 
@@ -23,7 +24,7 @@ def _resolve_pid(key: str, d: dict, base_dir: Path | None) -> dict:
 
     _no_unknown(key, d, ["joint1", "joint2", "sample_time", "u_max"])
     out: dict[str, Any] = {}
-    for j, default in zip(("joint1", "joint2"), PAPER_GAINS):
+    for j, default in zip(("joint1", "joint2"), PAPER_GAINS, strict=False):
         g = _table(f"{key}.{j}", d.get(j, {}))
         _no_unknown(f"{key}.{j}", g, ["kp", "ki", "kd", "n"])
         gains = {

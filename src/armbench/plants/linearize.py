@@ -4,8 +4,8 @@
   are what a finite-difference linearisation with perturbation 1e-5 gives across the
   Coulomb ``sign()`` terms; ``E = diag(1/m11, 1/m22)`` at ``q2 = pi/2``; B equals
   ``M^-1`` at no ``q2``.  Kept because it is the paper's.
-* :func:`jacobian` - the exact Jacobian of the plant at any state and input, Coulomb
-  terms left out (not differentiable at zero velocity).
+* :func:`jacobian` - the exact Jacobian of the plant at any state and input; the
+  Coulomb terms contribute no slope (they are not differentiable at zero velocity).
 * :func:`discretize` - zero-order hold by the matrix exponential.
 
 The Jacobian and the matrix exponential are numba kernels, so the relinearising MPC
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .two_link import TwoLinkArm
+from .two_link import TwoLinkArm, _sgn
 
 __all__ = ["LinearModel", "discretize", "jacobian", "paper_model"]
 
@@ -53,7 +53,11 @@ def paper_model() -> LinearModel:
 
 @njit(cache=True, error_model="numpy")
 def jacobian_kernel(x, u0, u1, d0, d1, p, A, B):
-    """``A = df/dx`` and ``B = df/du`` (= ``df/dd``) of the plant at ``(x, u, d)``, no Coulomb."""
+    """``A = df/dx`` and ``B = df/du`` (= ``df/dd``) of the plant at ``(x, u, d)``.
+
+    Coulomb friction is not differentiable at zero velocity: its value enters, its
+    slope is taken as zero (or that of the smoothed ``tanh`` when ``eps > 0``).
+    """
     q2, w1, w2 = x[2], x[1], x[3]
     c = math.cos(q2)
     s = math.sin(q2)
@@ -68,12 +72,23 @@ def jacobian_kernel(x, u0, u1, d0, d1, p, A, B):
     i11 = m22 / det
     i12 = -m12 / det
     i22 = m11 / det
-    # residual r = u + d - C qdot - Fv qdot
-    r1 = u0 + d0 + 2.0 * bb * w1 * w2 + bb * w2 * w2 - fv1 * w1
-    r2 = u1 + d1 - bb * w1 * w1 - fv2 * w2
+    # Coulomb friction: its value enters the residual; its slope is zero (sign) or
+    # that of the smoothed tanh(v / eps)
+    eps = p[8]
+    g1 = p[6] * _sgn(w1, eps)
+    g2 = p[7] * _sgn(w2, eps)
+    s1 = 0.0
+    s2 = 0.0
+    if eps > 0.0:
+        s1 = p[6] * (1.0 - math.tanh(w1 / eps) ** 2) / eps
+        s2 = p[7] * (1.0 - math.tanh(w2 / eps) ** 2) / eps
+    # residual r = u + d - C qdot - Fv qdot - Fc sign(qdot)
+    r1 = u0 + d0 + 2.0 * bb * w1 * w2 + bb * w2 * w2 - fv1 * w1 - g1
+    r2 = u1 + d1 - bb * w1 * w1 - fv2 * w2 - g2
     # dr/dx (columns q1, w1, q2, w2)
-    dr1 = (0.0, 2.0 * bb * w2 - fv1, 2.0 * a * w1 * w2 + a * w2 * w2, 2.0 * bb * w1 + 2.0 * bb * w2)
-    dr2 = (0.0, -2.0 * bb * w1, -a * w1 * w1, -fv2)
+    dr1 = (0.0, 2.0 * bb * w2 - fv1 - s1, 2.0 * a * w1 * w2 + a * w2 * w2,
+           2.0 * bb * w1 + 2.0 * bb * w2)
+    dr2 = (0.0, -2.0 * bb * w1, -a * w1 * w1, -fv2 - s2)
     # d(M^-1)/dq2 = -M^-1 M' M^-1, with M' = [[-2 bb, -bb], [-bb, 0]]
     dm11, dm12 = -2.0 * bb, -bb
     t11 = dm11 * i11 + dm12 * i12

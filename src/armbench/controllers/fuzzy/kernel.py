@@ -117,7 +117,7 @@ def _aggregate(flat, var, tk, ts, tl, nt, imp, agg, y):
 @njit(cache=True, error_model="numpy")
 def _terms(flat, o, alpha, tk, ts, tl):
     """Implied sets of output ``o``: (mf index, sign, level); grouped for max aggregation."""
-    nin = int(flat[H_NIN])
+    int(flat[H_NIN])
     nout = int(flat[H_NOUT])
     nr = int(flat[H_NRULES])
     cons = int(flat[H_CONS])

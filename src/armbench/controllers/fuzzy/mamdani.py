@@ -118,7 +118,7 @@ class FIS:
             if len(r.antecedent) != len(self.inputs) or len(r.consequent) != len(self.outputs):
                 raise ValueError(f"{where}: needs {len(self.inputs)} antecedent and "
                                  f"{len(self.outputs)} consequent indices")
-            for v, k in zip(self.inputs + self.outputs, r.antecedent + r.consequent):
+            for v, k in zip(self.inputs + self.outputs, r.antecedent + r.consequent, strict=False):
                 if abs(k) > len(v.mfs):
                     raise ValueError(f"{where}: index {k} exceeds the {len(v.mfs)} "
                                      f"membership functions of {v.name!r}")
@@ -234,8 +234,8 @@ class FIS:
             s = v.mfs[abs(k) - 1].name
             return f"{v.name} is {'not ' if k < 0 else ''}{s}"
 
-        ants = [lab(v, k) for v, k in zip(self.inputs, r.antecedent) if k != 0]
-        cons = [lab(v, k) for v, k in zip(self.outputs, r.consequent) if k != 0]
+        ants = [lab(v, k) for v, k in zip(self.inputs, r.antecedent, strict=False) if k != 0]
+        cons = [lab(v, k) for v, k in zip(self.outputs, r.consequent, strict=False) if k != 0]
         return f"IF {conj.join(ants)} THEN {', '.join(cons)} ({r.weight:g})"
 
     def activation_report(self, x) -> list[dict]:

@@ -1,0 +1,97 @@
+import math
+
+import numpy as np
+import pytest
+
+from armbench import PID, RK4, AutoRK4, ControllerBase, PIDGains, Status, preset, simulate
+from armbench import metrics as M
+from armbench.signals import paper_disturbance, paper_reference, zero
+
+
+def test_simulink_preset_diverges_after_disturbance_onset():
+    r = simulate(None, PID(), integrator=preset("simulink"))
+    assert r.status is Status.DIVERGED
+    assert 5.0 < r.diverged_at < 5.2
+    assert r.metrics is None
+    s = r.summary()
+    assert s["IAE"] is None and s["converged"] is False
+
+
+def test_default_preset_converges():
+    r = simulate(None, PID())
+    assert r.status is Status.OK and r.converged
+    assert r.convergence.changes[-1] <= r.convergence.rtol
+    assert r.step <= 1e-3
+    assert all(math.isfinite(v) for v in r.metrics["IAE"] + r.metrics["ITAE"])
+
+
+def test_not_converged_is_reported():
+    r = simulate(None, PID(), integrator=RK4(0.005, rtol=1e-9))
+    assert r.status is Status.NOT_CONVERGED
+    assert r.convergence.changes[0] > 1e-9
+
+
+def test_online_metrics_equal_series_metrics():
+    r = simulate(None, PID(), integrator=RK4(1e-3, check=False), record_dt=None)
+    e = r.e
+    assert np.allclose(r.metrics["IAE"], M.iae(r.t, e), rtol=1e-12)
+    assert np.allclose(r.metrics["ITAE"], M.itae(r.t, e), rtol=1e-12)
+    assert np.allclose(r.metrics["ISE"], M.ise(r.t, e), rtol=1e-12)
+    assert np.allclose(r.metrics["effort"], M.effort(r.t, r.u), rtol=1e-12)
+    assert np.allclose(r.metrics["peak_u"], M.peak(r.u))
+    assert np.allclose(r.metrics["tv_u"], np.abs(np.diff(r.u, axis=0)).sum(0), rtol=1e-10)
+
+
+def test_step_must_divide_sample_time_and_final_time():
+    with pytest.raises(ValueError, match="does not divide"):
+        simulate(None, PID(sample_time=0.01), integrator=RK4(0.003, check=False))
+    with pytest.raises(ValueError, match="does not divide"):
+        simulate(None, PID(), t_final=1.0005, integrator=RK4(1e-3, check=False))
+
+
+def test_sampled_pid_unstable_at_paper_rate():
+    """SPEC section 6: the paper's PID sampled at 0.01 s is unstable even without d."""
+    r = simulate(None, PID(sample_time=0.01), disturbance=zero(),
+                 integrator=RK4(1e-3, check=False))
+    assert r.status is Status.DIVERGED
+
+
+class NumpyPID(ControllerBase):
+    """The PID law written independently in numpy, to check the Python-driven paths."""
+
+    n_states = 4
+
+    def __init__(self, g1, g2, sample_time=0.0):
+        self.g = (g1, g2)
+        self.sample_time = sample_time
+        self.name = "numpy_pid"
+
+    def step(self, t, x, x_d, z):
+        u = np.empty((x.shape[0], 2))
+        zd = np.empty_like(z)
+        for j, g in enumerate(self.g):
+            e = x_d[:, 2 * j] - x[:, 2 * j]
+            dterm = g.n * (e - z[:, 2 * j + 1])
+            u[:, j] = g.kp * e + g.ki * z[:, 2 * j] + g.kd * dterm
+            zd[:, 2 * j] = e
+            zd[:, 2 * j + 1] = dterm
+        return u, zd
+
+
+@pytest.mark.parametrize("ts", [0.0, 0.002])
+def test_python_controller_paths_equal_compiled(ts):
+    g1, g2 = PIDGains(40.0, 20.0, 1.0, 50.0), PIDGains(10.0, 0.0, 0.5, 20.0)
+    kw = dict(reference=paper_reference(), disturbance=paper_disturbance(amplitude=5.0),
+              t_final=2.0, integrator=RK4(1e-3, check=False), record_dt=None)
+    a = simulate(None, PID(g1, g2, sample_time=ts), **kw)
+    b = simulate(None, NumpyPID(g1, g2, ts), **kw)
+    assert a.status is b.status is Status.OK
+    assert np.allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
+    assert np.allclose(a.metrics["IAE"], b.metrics["IAE"], rtol=1e-9)
+    assert b.timing["controller_step_s"] > 0
+
+
+def test_auto_integrator_steps():
+    assert AutoRK4(1e-3, 1.25e-4).steps() == (1e-3, 5e-4, 2.5e-4, 1.25e-4)
+    with pytest.raises(ValueError, match="min_step"):
+        AutoRK4(1e-3, 1e-2)
