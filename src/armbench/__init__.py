@@ -20,9 +20,11 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+source"
 
-# plant and linear models
-# signals
-from . import metrics, signals
+from ._numba_cache import configure as _configure_cache
+
+_configure_cache()
+
+from . import metrics, signals  # noqa: E402, I001
 
 # controllers
 from .controllers import PID, CompiledLaw, Controller, ControllerBase, PIDGains, check_controller

@@ -107,12 +107,13 @@ def _line(msg: str) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point: maps bad input to exit 2 and internal failures to exit 1."""
+    from .controllers.fuzzy import FisFormatError
     from .studies.outputs import OutputError
     from .studies.scenario import ScenarioError
 
     try:
         app(args=argv, standalone_mode=False)
-    except (ScenarioError, OutputError, UserError, ValueError) as exc:
+    except (ScenarioError, OutputError, UserError, FisFormatError, ValueError) as exc:
         _line(f"error: {exc}")
         sys.exit(2)
     except typer.Exit as exc:
@@ -129,3 +130,58 @@ def main(argv: list[str] | None = None) -> None:
         _line(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)")
         sys.exit(1)
     sys.exit(0)
+
+
+fis_app = typer.Typer(no_args_is_help=True, help="Fuzzy systems: export, inspect rule activations.")
+app.add_typer(fis_app, name="fis")
+
+
+@fis_app.command("export")
+def fis_export(
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the .fis files.")] = Path("."),
+) -> None:
+    """Write the paper's two schedulers (default universes) as MATLAB .fis files."""
+    from .controllers.fuzzy import paper_systems, write_fis
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        paths = [write_fis(f, out_dir / f"{f.name}.fis") for f in paper_systems()]
+    except OSError as exc:
+        raise UserError(f"--out {str(out_dir)!r}: cannot be written ({exc.strerror})") from None
+    for p in paths:
+        out.print(str(p))
+
+
+@fis_app.command("rules")
+def fis_rules(
+    inputs: Annotated[list[float], typer.Argument(help="One value per input of the system.")],
+    fis_file: Annotated[Path | None, typer.Option("--fis", help="A .fis file; default: the "
+                                                   "paper's K1 scheduler.")] = None,
+    system: Annotated[str, typer.Option(help="Paper scheduler when no --fis: K1 or K3.")] = "K1",
+) -> None:
+    """Which rules fire for an input, how strongly, and the crisp output."""
+    from rich.table import Table
+
+    from .controllers.fuzzy import paper_systems, read_fis
+
+    if fis_file is not None:
+        fis = read_fis(fis_file)
+    else:
+        if system not in ("K1", "K3"):
+            raise UserError(f"--system: must be K1 or K3, got {system!r}")
+        fis = paper_systems()[0 if system == "K1" else 1]
+    if len(inputs) != len(fis.inputs):
+        raise UserError(f"inputs: {fis.name!r} takes {len(fis.inputs)} values "
+                        f"({', '.join(v.name for v in fis.inputs)}), got {len(inputs)}")
+    rows = fis.activation_report([inputs])
+    y, nofire = fis.evaluate_full([inputs])
+    table = Table(title=f"{fis.name}: rule activations")
+    table.add_column("rule", justify="right")
+    table.add_column("strength", justify="right")
+    table.add_column("text")
+    for r in rows:
+        table.add_row(str(r["rule"]), f"{r['strength']:.4f}", r["text"])
+    out.print(table)
+    for v, yi, nf in zip(fis.outputs, y[0], nofire[0], strict=True):
+        note = " (no rule fired: default value)" if nf else ""
+        out.print(f"{v.name} = {yi:.6g}{note}")

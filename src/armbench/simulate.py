@@ -88,11 +88,11 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     nb = x0.shape[0]
     nr = n // rec_every + (1 if n % rec_every == 0 else 2)
     t_rec = np.empty(nr)
-    x_rec = np.zeros((nb, nr, 4))
+    x_rec = np.full((nb, nr, 4), np.nan)     # nan after a divergence
     xd_rec = np.zeros((nr, 4))
-    u_rec = np.zeros((nb, nr, 2))
+    u_rec = np.full((nb, nr, 2), np.nan)
     d_rec = np.zeros((dist.shape[0], nr, 2))
-    s_rec = np.zeros((nb, nr, law.n_signals))
+    s_rec = np.full((nb, nr, law.n_signals), np.nan)
     metrics = np.zeros((nb, K.N_METRICS))
     status = np.zeros(nb, dtype=np.int64)
     t_div = np.zeros(nb)
@@ -106,7 +106,12 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
 
 def _time_law(law, raw: _Raw, ref, dist, reps: int = 256) -> float:
     """Seconds per evaluation of a compiled law, on states taken from a run."""
-    idx = np.linspace(0, raw.t.size - 1, reps).astype(int)
+    good = np.flatnonzero(np.all(np.isfinite(raw.x[0]), axis=1))
+    if raw.status[0] != K.OK:
+        good = good[raw.t[good] < raw.t_div[0] - 0.05]
+    if good.size == 0:
+        return math.nan
+    idx = good[np.linspace(0, good.size - 1, reps).astype(int)]
     x = np.ascontiguousarray(raw.x[0, idx])
     xd = np.ascontiguousarray(raw.xd[idx])
     d = np.ascontiguousarray(raw.d[0, idx])
@@ -117,7 +122,10 @@ def _time_law(law, raw: _Raw, ref, dist, reps: int = 256) -> float:
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        apply_law(law.law_id, 0.0, x, xd, d, z, law.params, ref, dist[0], u, zo, sg)
+        try:
+            apply_law(law.law_id, 0.0, x, xd, d, z, law.params, ref, dist[0], u, zo, sg)
+        except Exception:  # a law that cannot be evaluated on these states
+            return math.nan
         best = min(best, (time.perf_counter() - t0) / reps)
     return best
 

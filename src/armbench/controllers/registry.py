@@ -118,3 +118,59 @@ def _build_fuzzy(name: str, s: dict):
 
 
 TYPES["fuzzy"] = ControllerType(_resolve_fuzzy, _build_fuzzy)
+
+
+def _resolve_mpc(key: str, d: dict, base_dir: Path | None) -> dict:
+    from ..studies.scenario import ScenarioError, _no_unknown, _number, _vector
+    from .mpc import DEFAULT_Q, DEFAULT_R, MODELS
+
+    _no_unknown(key, d, ["model", "horizon", "control_horizon", "sample_time", "q", "r",
+                         "disturbance", "x_op", "u_max", "du_max"])
+    out: dict[str, Any] = {}
+    model = d.get("model", "jacobian")
+    if model not in MODELS:
+        raise ScenarioError(f"{key}.model: must be one of {', '.join(MODELS)}, got {model!r}")
+    out["model"] = model
+    for k, default in (("horizon", 10), ("control_horizon", 8)):
+        v = d.get(k, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 200:
+            raise ScenarioError(f"{key}.{k}: must be an integer in [1, 200], got {v!r}")
+        out[k] = v
+    if out["control_horizon"] > out["horizon"]:
+        raise ScenarioError(f"{key}.control_horizon: must be <= horizon ({out['horizon']}), "
+                            f"got {out['control_horizon']}")
+    out["sample_time"] = _number(f"{key}.sample_time", d.get("sample_time", 0.01), lo=0.0,
+                                 lo_open=True)
+    q = _vector(f"{key}.q", d.get("q", list(DEFAULT_Q)), 4)
+    if any(v < 0 for v in q):
+        raise ScenarioError(f"{key}.q: weights must be >= 0, got {list(q)}")
+    r = _vector(f"{key}.r", d.get("r", list(DEFAULT_R)), 2)
+    if any(v <= 0 for v in r):
+        raise ScenarioError(f"{key}.r: weights must be > 0, got {list(r)}")
+    out["q"], out["r"] = list(q), list(r)
+    dist = d.get("disturbance", "none")
+    if dist not in ("none", "measured", "preview"):
+        raise ScenarioError(f"{key}.disturbance: must be 'none', 'measured' or 'preview', "
+                            f"got {dist!r}")
+    out["disturbance"] = dist
+    out["x_op"] = list(_vector(f"{key}.x_op", d.get("x_op", [0.0, 0.0, math.pi / 2, 0.0]), 4))
+    for k in ("u_max", "du_max"):
+        if k in d:
+            v = _vector(f"{key}.{k}", d[k], 2)
+            if any(a <= 0 for a in v):
+                raise ScenarioError(f"{key}.{k}: limits must be > 0, got {list(v)}")
+            if model.startswith("ltv"):
+                raise ScenarioError(f"{key}.{k}: limits need model 'paper' or 'jacobian'")
+            out[k] = list(v)
+    return out
+
+
+def _build_mpc(name: str, s: dict):
+    from .mpc import MPC
+
+    return MPC(model=s["model"], horizon=s["horizon"], control_horizon=s["control_horizon"],
+               sample_time=s["sample_time"], q=s["q"], r=s["r"], disturbance=s["disturbance"],
+               x_op=s["x_op"], u_max=s.get("u_max"), du_max=s.get("du_max"), name=name)
+
+
+TYPES["mpc"] = ControllerType(_resolve_mpc, _build_mpc)

@@ -76,3 +76,11 @@ def paper_systems(design: FuzzyDesign = DEFAULT_DESIGN, **opts) -> tuple[FIS, FI
     k3 = _system("K3_scheduler", TABLE_II, ("q2", "q2dot"), "K3", design.q_range,
                  design.qdot_range, design.k3_range, **opts)
     return k1, k3
+
+
+def shipped_fis_paths() -> tuple[str, str]:
+    """Paths of the .fis files of the default schedulers shipped with armbench."""
+    from importlib import resources
+
+    base = resources.files("armbench.controllers.fuzzy") / "data"
+    return (str(base / "K1_scheduler.fis"), str(base / "K3_scheduler.fis"))
