@@ -94,13 +94,13 @@ def _sk_reference(fis: FIS, x):
             outs.append(np.nan)
             continue
 
-        def agg(y):
+        def agg(y, comps=comps):
             vals = [c(y) for c, *_ in comps]
             if fis.agg_method == "max":
                 return np.max(vals, axis=0)
             return np.sum(vals, axis=0)
         pts = list(np.linspace(lo, hi, 2001))
-        for c, m, a, neg in comps:
+        for _c, m, a, neg in comps:
             pts += [p for p in m.params if lo < p < hi]
             if fis.imp_method == "min":
                 lev = 1 - a if neg else a
@@ -213,7 +213,8 @@ def test_bisector_exact_mode_close_to_analytic():
 
 
 def test_no_fire_is_defined_and_flagged():
-    fis = FIS("gap", (Variable("x", (0, 10), (MF("low", "trimf", (0, 1, 2)), MF("hi", "trimf", (8, 9, 10)))),),
+    x_mfs = (MF("low", "trimf", (0, 1, 2)), MF("hi", "trimf", (8, 9, 10)))
+    fis = FIS("gap", (Variable("x", (0, 10), x_mfs),),
               (Variable("y", (-1, 1), (MF("n", "trimf", (-1, -0.5, 0)), MF("p", "trimf", (0, 0.5, 1)))),),
               (Rule((1,), (1,)), Rule((2,), (2,))), no_fire=(0.25,))
     out, mask = fis.evaluate_full([[5.0], [1.0]])

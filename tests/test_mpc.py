@@ -74,7 +74,7 @@ def test_constrained_equals_closed_form_when_inactive_and_respects_limits():
     loose = MPC(q=(50.0, 0.5, 80.0, 0.2), r=(0.3, 0.7), u_max=(1e6, 1e6))
     tight = MPC(q=(50.0, 0.5, 80.0, 0.2), r=(0.3, 0.7), u_max=(2.0, 1.0))
     rng = np.random.default_rng(1)
-    for i in range(5):
+    for _i in range(5):
         x = rng.normal(0, 0.5, 4) + free.x_op
         R = rng.normal(0, 1.0, 40)
         D = np.zeros(20)

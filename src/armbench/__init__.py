@@ -24,7 +24,7 @@ from ._numba_cache import configure as _configure_cache
 
 _configure_cache()
 
-from . import metrics, signals  # noqa: E402, I001
+from . import metrics, signals
 
 # controllers
 from .controllers import PID, CompiledLaw, Controller, ControllerBase, PIDGains, check_controller
