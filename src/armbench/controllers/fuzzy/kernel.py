@@ -37,7 +37,29 @@ def _mf(flat, var, k, x):
     return mf_value(code, flat, int(flat[H_MFPAR]) + 4 * j, x)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _pl(code, a, b, c, d, y):
+    """trimf (code 0: a, b, c) or trapmf (code 1: a, b, c, d) at y."""
+    if code == 0:
+        if y < a or y > c:
+            return 0.0
+        if y < b:
+            return (y - a) / (b - a)
+        if y == b:
+            return 1.0
+        return (c - y) / (c - b)
+    if y < a or y > d:
+        return 0.0
+    if y < b:
+        return (y - a) / (b - a)
+    if y <= c:
+        return 1.0
+    if y < d:
+        return (d - y) / (d - c)
+    return 1.0 if c == d else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def fis_firing(flat, x, alpha, mu):
     """Firing strength of each rule (weight included) for one input ``x``.
 
@@ -53,14 +75,21 @@ def fis_firing(flat, x, alpha, mu):
     clip = flat[H_CLIP] > 0
     wo = int(flat[H_W])
     co = int(flat[H_CONN])
+    mft = int(flat[H_MFTYPE])
+    mfp = int(flat[H_MFPAR])
     for i in range(nin):
         xi = x[i]
         if clip:
             xi = min(max(xi, flat[rng + 2 * i]), flat[rng + 2 * i + 1])
         s0 = int(flat[vst + i])
         s1 = int(flat[vst + i + 1])
-        for k in range(s1 - s0):
-            mu[s0 + k] = _mf(flat, i, k, xi)
+        for j in range(s0, s1):
+            code = int(flat[mft + j])
+            off = mfp + 4 * j
+            if code <= 1:
+                mu[j] = _pl(code, flat[off], flat[off + 1], flat[off + 2], flat[off + 3], xi)
+            else:
+                mu[j] = mf_value(code, flat, off, xi)
     for r in range(nr):
         is_and = flat[co + r] == 1.0
         acc = 1.0 if is_and else 0.0
@@ -114,7 +143,7 @@ def _aggregate(flat, var, tk, ts, tl, nt, imp, agg, y):
     return g
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _terms(flat, o, alpha, tk, ts, tl):
     """Implied sets of output ``o``: (mf index, sign, level); grouped for max aggregation."""
     int(flat[H_NIN])
@@ -145,11 +174,38 @@ def _terms(flat, o, alpha, tk, ts, tl):
     return nt
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _term_at(tp, j, imp, y):
+    o = 7 * j
+    mu = _pl(int(tp[o]), tp[o + 1], tp[o + 2], tp[o + 3], tp[o + 4], y)
+    if tp[o + 5] < 0:
+        mu = 1.0 - mu
+    lev = tp[o + 6]
+    return min(lev, mu) if imp == IMP_MIN else lev * mu
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _agg_at(tp, nt, imp, agg, y):
+    g = 0.0
+    for j in range(nt):
+        v = _term_at(tp, j, imp, y)
+        if agg == AGG_MAX:
+            if v > g:
+                g = v
+        else:
+            g += v
+    return g
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
     """Exact centroid moment and area of the aggregate of output ``o`` (piecewise-linear case).
 
-    ``pts`` and ``extra`` are scratch buffers (sizes in :func:`work_size`).
+    Breakpoints: the universe ends, every membership vertex inside it, the points where
+    a clipped set meets its level, and (max aggregation) the crossings between implied
+    sets inside each interval.  Between consecutive breakpoints the aggregate is
+    linear, so the trapezoid sums below are exact.  ``pts`` and ``extra`` are scratch
+    (sizes in :func:`work_size`).
     """
     nin = int(flat[H_NIN])
     var = nin + o
@@ -158,16 +214,26 @@ def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
     hi = flat[rng + 1]
     imp = int(flat[H_IMP])
     agg = int(flat[H_AGG])
+    start = int(flat[int(flat[H_VSTART]) + var])
+    mft = int(flat[H_MFTYPE])
+    mfp = int(flat[H_MFPAR])
+    # per-term shape, sign and level, gathered once: tp = [code, a, b, c, d, sign, level] * nt
+    tp = extra[extra.shape[0] - 7 * nt:]
     n = 0
     pts[n] = lo
     n += 1
     pts[n] = hi
     n += 1
-    start = int(flat[int(flat[H_VSTART]) + var])
     for j in range(nt):
         idx = start + int(tk[j])
-        code = int(flat[int(flat[H_MFTYPE]) + idx])
-        off = int(flat[H_MFPAR]) + 4 * idx
+        code = int(flat[mft + idx])
+        off = mfp + 4 * idx
+        o7 = 7 * j
+        tp[o7] = code
+        for v in range(4):
+            tp[o7 + 1 + v] = flat[off + v]
+        tp[o7 + 5] = ts[j]
+        tp[o7 + 6] = tl[j]
         nv = 3 if code == 0 else 4
         for v in range(nv):
             vv = flat[off + v]
@@ -190,40 +256,61 @@ def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
                         pts[n] = y
                         n += 1
     _isort(pts, n)
+    # aggregate at the breakpoints; for max aggregation also the crossings between sets
+    vals = extra[extra.shape[0] - 7 * nt - n * nt:extra.shape[0] - 7 * nt]
+    for i in range(n):
+        for p in range(nt):
+            vals[i * nt + p] = _term_at(tp, p, imp, pts[i])
+    ne = 0
     if agg == AGG_MAX and nt > 1:
-        # crossings between implied sets inside each interval; fa, fb live in extra's tail
-        ne = 0
         for i in range(n - 1):
             a = pts[i]
             b = pts[i + 1]
             if b <= a:
                 continue
             for p in range(nt):
-                fap = _implied(flat, var, tk[p], ts[p], tl[p], imp, a)
-                fbp = _implied(flat, var, tk[p], ts[p], tl[p], imp, b)
+                fap = vals[i * nt + p]
+                fbp = vals[(i + 1) * nt + p]
                 if fap == 0.0 and fbp == 0.0:
                     continue
                 for q in range(p + 1, nt):
-                    da = fap - _implied(flat, var, tk[q], ts[q], tl[q], imp, a)
-                    db = fbp - _implied(flat, var, tk[q], ts[q], tl[q], imp, b)
+                    da = fap - vals[i * nt + q]
+                    db = fbp - vals[(i + 1) * nt + q]
                     if da * db < 0.0:
                         extra[ne] = a + (b - a) * da / (da - db)
                         ne += 1
-        for i in range(ne):
-            pts[n] = extra[i]
-            n += 1
-        if ne > 0:
-            _isort(pts, n)
     area = 0.0
     moment = 0.0
-    ga = _aggregate(flat, var, tk, ts, tl, nt, imp, agg, pts[0])
+    if ne == 0:
+        ga = 0.0
+        for p in range(nt):
+            v = vals[p]
+            ga = max(ga, v) if agg == AGG_MAX else ga + v
+        for i in range(n - 1):
+            a = pts[i]
+            b = pts[i + 1]
+            gb = 0.0
+            for p in range(nt):
+                v = vals[(i + 1) * nt + p]
+                gb = max(gb, v) if agg == AGG_MAX else gb + v
+            w = b - a
+            if w > 0.0:
+                area += 0.5 * w * (ga + gb)
+                moment += w / 6.0 * (2.0 * a * ga + a * gb + b * ga + 2.0 * b * gb)
+            ga = gb
+        return moment, area
+    for i in range(ne):
+        pts[n] = extra[i]
+        n += 1
+    _isort(pts, n)
+    ga = _agg_at(tp, nt, imp, agg, pts[0])
     for i in range(n - 1):
         a = pts[i]
         b = pts[i + 1]
         w = b - a
         if w <= 0.0:
             continue
-        gb = _aggregate(flat, var, tk, ts, tl, nt, imp, agg, b)
+        gb = _agg_at(tp, nt, imp, agg, b)
         area += 0.5 * w * (ga + gb)
         moment += w / 6.0 * (2.0 * a * ga + a * gb + b * ga + 2.0 * b * gb)
         ga = gb
@@ -289,7 +376,7 @@ def _grid_defuzz(flat, o, tk, ts, tl, nt, method, matlab, npts):
 def work_size(n_rules: int, n_terms: int, n_mu: int) -> int:
     """Scratch floats :func:`fis_eval` needs for ``n_rules`` rules, at most ``n_terms`` terms."""
     npts = 2 + 8 * n_terms
-    nextra = npts * max(n_terms * (n_terms - 1) // 2, 1)
+    nextra = npts * max(n_terms * (n_terms - 1) // 2, 1) + npts * n_terms + 7 * n_terms
     return 4 * n_rules + n_mu + 2 * (npts + nextra)
 
 

@@ -165,8 +165,9 @@ class FIS:
                   (K.H_W, w), (K.H_CONN, conn), (K.H_DEFAULT, np.array(self.no_fire)),
                   (K.H_EXACT, exact)]
         n_terms = nr
-        if self.agg_method == "max":
-            n_terms = min(nr, 2 * max(len(v.mfs) for v in self.outputs))
+        if self.agg_method == "max":  # terms are the distinct signed consequents
+            n_terms = max(len({r.consequent[o] for r in self.rules} - {0})
+                          for o in range(nout))
         header[K.H_WORK] = K.work_size(nr, max(n_terms, 1), sum(len(v.mfs) for v in self.inputs))
         off = K.HEADER
         for slot, arr in blocks:
