@@ -3,8 +3,8 @@
 numba's on-disk cache checks only the source file of each function, not the
 functions it calls in other files, so a changed law could run stale code from a
 kernel compiled against its old version.  armbench therefore caches into a folder
-named by a hash of all its own source files: any change to the package starts a
-fresh cache.  A user's ``NUMBA_CACHE_DIR`` is respected.
+named by a hash of its source files that hold kernels: any change to one of them
+starts a fresh cache.  A user's ``NUMBA_CACHE_DIR`` is respected.
 """
 
 from __future__ import annotations
@@ -22,8 +22,11 @@ def configure() -> None:
     root = Path(__file__).parent
     h = hashlib.sha256()
     for p in sorted(root.rglob("*.py")):
+        data = p.read_bytes()
+        if b"@njit" not in data:      # only files with compiled kernels matter
+            continue
         h.update(str(p.relative_to(root)).encode())
-        h.update(p.read_bytes())
+        h.update(data)
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "armbench-numba"
     target = base / h.hexdigest()[:16]
     try:

@@ -93,6 +93,72 @@ def run(
 
 
 @app.command()
+def paper(
+    out_dir: Annotated[Path, typer.Option("--out", help=_OUT_HELP)] = Path("results/paper"),
+    scenario: Annotated[Path | None, typer.Option(
+        "--scenario", help="A scenario file to use instead of the built-in paper scenario.")] = None,
+    robustness_samples: Annotated[int, typer.Option(
+        help="Perturbed arms for the robustness feature (0 to skip).", min=0, max=10000)] = 8,
+    seed: Annotated[int, typer.Option(help="Seed of the perturbed arms.")] = 0,
+    figures: Annotated[bool, typer.Option(help="Write the figures.")] = True,
+) -> None:
+    """Reproduce the paper's study: Table III beside the paper's, Table IV measured, figures, report."""
+    from rich.table import Table
+
+    from .report import write_paper_outputs
+    from .report.tables import table3_rows, table3_verdicts
+    from .studies.paper import MAIN, run_paper_study
+    from .studies.scenario import builtin_scenario, load_scenario
+
+    sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
+    names = {c.name for c in sc.controllers}
+    if not set(MAIN) <= names:
+        raise UserError(f"--scenario: the paper study needs controllers named "
+                        f"{', '.join(MAIN)}; the file has {', '.join(sorted(names))}")
+    _check_writable(out_dir)
+    n_steps = 2 + 4 + 3 * 3 + (1 if robustness_samples else 0)
+    with _progress() as prog:
+        task = prog.add_task("paper study", total=n_steps)
+
+        def tick(msg: str) -> None:
+            prog.update(task, description=msg)
+            prog.advance(task)
+
+        st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed, on_step=tick)
+        prog.update(task, description="writing figures and report")
+        write_paper_outputs(st, out_dir, figures=figures)
+    table = Table(title="Table III: ours (paper)")
+    table.add_column("index")
+    for n in MAIN:
+        table.add_column(n, justify="right")
+    for row in table3_rows(st):
+        cells = []
+        for n in MAIN:
+            o = row[f"{n}_ours"]
+            cells.append(("diverged" if o is None else f"{o:.4g}") + f" ({row[f'{n}_paper']:.4g})")
+        table.add_row(row["index"], *cells)
+    out.print(table)
+    for v in table3_verdicts(st):
+        out.print(f"- {v['claim']}: {v['verdict']} ({v['evidence']})", markup=False)
+    for n, r in st.main.items():
+        extra = f" at t = {r.diverged_at:g} s" if r.diverged_at is not None else ""
+        out.print(f"{n}: {r.status.value}{extra}, step {r.step:g} s")
+    out.print(f"report: {out_dir / 'report.html'} (and report.md, metrics.json, table3.*, table4.md)")
+
+
+def _check_writable(folder: Path) -> None:
+    parent = folder.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"--out {str(folder)!r}: exists and is not a folder")
+    if not parent.is_dir():
+        raise UserError(f"--out {str(folder)!r}: {str(parent)!r} is not a folder")
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"--out {str(folder)!r}: the folder {str(parent)!r} is not writable")
+
+
+@app.command()
 def version() -> None:
     """Print the armbench version."""
     from . import __version__
@@ -113,7 +179,7 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         app(args=argv, standalone_mode=False)
-    except (ScenarioError, OutputError, UserError, FisFormatError, ValueError) as exc:
+    except (ScenarioError, OutputError, UserError, FisFormatError) as exc:
         _line(f"error: {exc}")
         sys.exit(2)
     except typer.Exit as exc:

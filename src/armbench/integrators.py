@@ -9,7 +9,8 @@ and check convergence by halving the step:
 * :class:`AutoRK4` (preset ``default``) halves the step from ``initial_step`` until
   two successive runs agree within ``rtol`` and reports the finer one.
 
-A relative change is ``|a - b| / max(|b|, atol)`` over the eight IAE and ITAE values.
+A relative change is ``|a - b| / max(|b|, atol / rtol)`` over the eight IAE and ITAE
+values (so an index below ``atol / rtol`` is judged against the absolute ``atol``).
 A run has diverged when a state is non-finite or its magnitude exceeds ``bound``.
 """
 

@@ -246,10 +246,12 @@ def _hold_chunk(u, y, p, ref, dprog, t0, h, m, bound) -> _Raw:
     return _Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
 
 
-def _relative_change(a: np.ndarray, b: np.ndarray, atol: float) -> np.ndarray:
-    """Largest relative change of IAE and ITAE per arm between two runs."""
+def _relative_change(a: np.ndarray, b: np.ndarray, atol: float, rtol: float) -> np.ndarray:
+    """Largest change of IAE and ITAE per arm between two runs, relative to
+    ``max(|b|, atol / rtol)``: values below ``atol / rtol`` are judged against ``atol``."""
     cols = np.r_[K.M_IAE:K.M_IAE + 4, K.M_ITAE:K.M_ITAE + 4]
-    return np.max(np.abs(a[:, cols] - b[:, cols]) / np.maximum(np.abs(b[:, cols]), atol), axis=1)
+    return np.max(np.abs(a[:, cols] - b[:, cols]) /
+                  np.maximum(np.abs(b[:, cols]), atol / rtol), axis=1)
 
 
 @dataclass(eq=False)
@@ -379,7 +381,7 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
             continue
         prev, cur = runs[-2][1], runs[-1][1]
         both_ok = (prev.status == K.OK) & (cur.status == K.OK)
-        ch = _relative_change(prev.metrics, cur.metrics, integrator.atol)
+        ch = _relative_change(prev.metrics, cur.metrics, integrator.atol, integrator.rtol)
         done = np.where(cur.status == K.OK, both_ok & (ch <= integrator.rtol), True)
         if np.all(done):
             chosen = i
@@ -396,7 +398,7 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
             a, c = runs[j - 1][1], runs[j][1]
             if a.status[b] == K.OK and c.status[b] == K.OK:
                 chs.append(float(_relative_change(a.metrics[b:b + 1], c.metrics[b:b + 1],
-                                                  integrator.atol)[0]))
+                                                  integrator.atol, integrator.rtol)[0]))
             else:
                 chs.append(math.inf)
         hs.append(runs[-1][0])

@@ -1,0 +1,5 @@
+"""Reports: tables, figures and the self-contained study report."""
+
+from .write import metrics_document, write_paper_outputs
+
+__all__ = ["metrics_document", "write_paper_outputs"]

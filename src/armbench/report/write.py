@@ -1,0 +1,99 @@
+"""Write the paper study's folder: metrics.json, Table III/IV files, figures, report."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from .. import __version__
+from ..studies.outputs import atomic_folder, result_record, write_json, write_timeseries
+from ..studies.paper import MAIN, PAPER_TABLE3, PaperStudy
+from .document import _md_table, build_blocks, fmt, render_html, render_markdown
+from .figures import write_figures
+from .tables import table3_rows, table3_verdicts, table4_rows
+
+__all__ = ["metrics_document", "write_paper_outputs"]
+
+
+def metrics_document(st: PaperStudy) -> dict:
+    """metrics.json: the schema of ``armbench run`` plus variants, numerics and the paper."""
+    ctrls = {n: result_record(r) for n, r in st.main.items()}
+    for n, r in st.variants.items():
+        ctrls[n] = result_record(r)
+    for n, r in st.short.items():
+        ctrls[f"{n}_T10"] = result_record(r)
+    for n, r in st.undisturbed.items():
+        ctrls[f"{n}_no_disturbance"] = result_record(r)
+    for n, r in st.simulink.items():
+        ctrls[f"{n}_ode4_0.01"] = result_record(r)
+    return {
+        "armbench_version": __version__,
+        "scenario": st.scenario.name,
+        "scenario_hash": st.scenario.hash(),
+        "t_final": st.scenario.t_final,
+        "controllers": ctrls,
+        "paper": {"source": "Table III of the paper (reference values, not computed)",
+                  **{n: dict(v) for n, v in PAPER_TABLE3.items()}},
+        "table3_verdicts": table3_verdicts(st),
+        "features": st.features,
+        "robustness": st.robustness,
+        "forensics": st.forensics,
+    }
+
+
+def _table3_csv(path: Path, st: PaperStudy) -> None:
+    rows = table3_rows(st)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["index"] + [f"{n}_{k}" for n in MAIN for k in ("ours", "paper", "ratio")])
+        for r in rows:
+            w.writerow([r["index"]] + ["" if r[f"{n}_{k}"] is None else repr(float(r[f"{n}_{k}"]))
+                                       for n in MAIN for k in ("ours", "paper", "ratio")])
+
+
+def _table3_md(st: PaperStudy) -> str:
+    head = ["index"] + [f"{n} {k}" for n in MAIN for k in ("ours", "paper", "ratio")]
+    body = [[r["index"]] + [fmt(r[f"{n}_{k}"]) for n in MAIN for k in ("ours", "paper", "ratio")]
+            for r in table3_rows(st)]
+    out = ["# Table III: IAE and ITAE, ours beside the paper's", "", _md_table(head, body), "",
+           "## Claims", "",
+           _md_table(["claim", "verdict", "evidence"],
+                     [[v["claim"], v["verdict"], v["evidence"]] for v in table3_verdicts(st)])]
+    return "\n".join(out) + "\n"
+
+
+def _table4_md(st: PaperStudy) -> str:
+    rows = table4_rows(st)
+    out = ["# Table IV: features, measured", ""]
+    for r in rows:
+        out.append(f"## {r['feature']}")
+        out.append("")
+        out.append(f"Definition: {r['definition']}")
+        out.append("")
+        out.append(_md_table(["controller", "measured", "ours", "paper"],
+                             [[n, r["values"][n], r["ours"][n], r["paper"][n]] for n in MAIN]))
+        out.append("")
+    return "\n".join(out)
+
+
+def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True) -> Path:
+    """Write everything into ``out``, replacing it as a whole."""
+    with atomic_folder(out) as stage:
+        write_json(stage / "metrics.json", metrics_document(st))
+        _table3_csv(stage / "table3.csv", st)
+        (stage / "table3.md").write_text(_table3_md(st))
+        (stage / "table4.md").write_text(_table4_md(st))
+        (stage / "scenario.toml").write_text(st.scenario.to_toml())
+        for n, r in st.main.items():
+            write_timeseries(stage / f"timeseries_{n}.csv", r)
+        if figures:
+            fz = None
+            for c in st.scenario.controllers:
+                if c.type == "fuzzy":
+                    fz = c.build()
+                    break
+            write_figures(st.main, stage / "figures", fz)
+        blocks = build_blocks(st)
+        (stage / "report.md").write_text(render_markdown(blocks))
+        (stage / "report.html").write_text(render_html(blocks, stage))
+    return Path(out)

@@ -1,0 +1,242 @@
+"""The paper study: Table III beside the paper's, Table IV measured, variants, numerics.
+
+:func:`run_paper_study` simulates the built-in paper scenario (or a given one) and
+returns a :class:`PaperStudy` holding every run; :mod:`armbench.report` turns it into
+tables, figures and the report.  Nothing here is copied from the paper except
+:data:`PAPER_TABLE3`, which is shown beside our numbers as the reference.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers.mpc import MPC
+from ..integrators import RK4
+from ..plants.linearize import jacobian, paper_model
+from ..plants.two_link import TwoLinkParams
+from ..results import Result, Status
+from ..signals import zero
+from ..simulate import simulate, simulate_batch
+from .scenario import Scenario, builtin_scenario
+from .uncertainty import draw
+
+__all__ = ["PAPER_TABLE3", "PaperStudy", "run_paper_study"]
+
+#: Table III of the paper (IAE e1..e4, ITAE e1..e4), shown as a reference only.
+PAPER_TABLE3 = {
+    "fuzzy": {"IAE": [0.0516, 1.2341, 0.0054, 0.5925], "ITAE": [0.3640, 2.1127, 0.0100, 0.7368]},
+    "pid": {"IAE": [0.1844, 3.0799, 0.0346, 2.7256], "ITAE": [1.2736, 12.6453, 0.1519, 8.8323]},
+    "mpc": {"IAE": [0.7888, 6.3274, 0.4098, 1.8284], "ITAE": [6.7910, 44.3817, 4.0461, 11.6603]},
+}
+#: Table IV of the paper: the claimed features.
+PAPER_TABLE4 = {
+    "robustness": {"fuzzy": "high", "mpc": "low", "pid": "medium"},
+    "accuracy": {"fuzzy": "high", "mpc": "low", "pid": "medium"},
+    "chattering": {"fuzzy": "free", "mpc": "free", "pid": "free"},
+    "smooth control": {"fuzzy": "yes", "mpc": "yes", "pid": "yes"},
+    "fast tracking": {"fuzzy": "yes", "mpc": "yes", "pid": "no"},
+    "feedback": {"fuzzy": "position", "mpc": "position, velocity", "pid": "position, velocity"},
+    "implementable": {"fuzzy": "yes", "mpc": "yes", "pid": "yes"},
+}
+MAIN = ("fuzzy", "pid", "mpc")
+#: Assumed actuator limit for "implementable" (N*m): twice the disturbance amplitude.
+TORQUE_LIMIT = 200.0
+TRACK_BAND = 0.05     # rad, for fast tracking and recovery
+UNCERTAINTY = {p: {"dist": "uniform", "rel": 0.2}
+               for p in ("p1", "p2", "p3", "p4", "fv", "fc")}
+
+
+@dataclass
+class PaperStudy:
+    """Every run of the study, by name; see :func:`run_paper_study`."""
+
+    scenario: Scenario
+    main: dict[str, Result]
+    variants: dict[str, Result] = field(default_factory=dict)
+    short: dict[str, Result] = field(default_factory=dict)        # T = 10 s
+    undisturbed: dict[str, Result] = field(default_factory=dict)
+    simulink: dict[str, Result] = field(default_factory=dict)
+    robustness: dict[str, dict] = field(default_factory=dict)
+    forensics: dict = field(default_factory=dict)
+    features: dict = field(default_factory=dict)
+
+
+def _ctrl(sc: Scenario, name: str):
+    for c in sc.controllers:
+        if c.name == name:
+            return c.build()
+    raise KeyError(name)
+
+
+def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None):
+    return simulate(sc.plant.build(), ctrl, sc.reference.build(),
+                    sc.disturbance.build() if disturbance is None else disturbance,
+                    sc.t_final if t_final is None else t_final, x0=sc.x0,
+                    integrator=integrator if integrator is not None else sc.integrator.build(),
+                    record_dt=sc.integrator.record_dt)
+
+
+def _fixed(sc: Scenario, r: Result) -> RK4:
+    """RK4 at the step a main run ended on (1e-3 s if it diverged), with the halving check."""
+    ig = sc.integrator
+    step = r.step if r.status is not Status.DIVERGED else ig.initial_step
+    return RK4(step, True, ig.rtol, ig.atol, ig.bound)
+
+
+def _linear_forensics(sc: Scenario) -> dict:
+    """What the paper's eq. (6) matrices are, checked against the plant."""
+    arm = sc.plant.build()
+    M = arm.mass_matrix(math.pi / 2)
+    Minv = np.linalg.inv(M)
+    pm = paper_model()
+    x0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    fd = {}
+    for eps in (1e-5,):
+        A = np.zeros((4, 4))
+        for j in range(4):
+            dx = np.zeros(4)
+            dx[j] = eps
+            A[:, j] = (arm.dynamics(x0 + dx) - arm.dynamics(x0)) / eps
+        fd[eps] = A
+    jac = jacobian(arm, x0)
+    return {
+        "E_printed_diag": [float(pm.E[1, 0]), float(pm.E[3, 1])],
+        "inv_m11_m22": [float(1 / M[0, 0]), float(1 / M[1, 1])],
+        "B_printed_velocity_block": pm.B[[1, 3]].tolist(),
+        "Minv": Minv.tolist(),
+        "B_velocity_det": float(np.linalg.det(pm.B[[1, 3]])),
+        "A_printed_velocity_columns": pm.A[np.ix_([1, 3], [1, 3])].tolist(),
+        "A_fd_1e-5_velocity_columns": fd[1e-5][np.ix_([1, 3], [1, 3])].tolist(),
+        "A_jacobian_velocity_columns": jac.A[np.ix_([1, 3], [1, 3])].tolist(),
+        "fc_over_eps": [sc.plant.params.fc1 / 1e-5, sc.plant.params.fc2 / 1e-5],
+    }
+
+
+def _robustness(sc: Scenario, names, n: int, seed: int, step: float) -> dict:
+    """Paired perturbed arms (each parameter uniform +-20 %): IAE sums per controller."""
+    base = sc.plant.params
+    packed = []
+    for i in range(n):
+        dr = draw(UNCERTAINTY, seed, i)
+        kw = {k: getattr(base, k) * f for k, f in dr.plant_factors.items()}
+        try:
+            packed.append(TwoLinkParams(**kw).packed(sc.plant.friction_eps))
+        except ValueError:
+            packed.append(base.packed(sc.plant.friction_eps))
+    packed = np.array(packed)
+    out = {}
+    for name in names:
+        br = simulate_batch(packed, _ctrl(sc, name), sc.reference.build(), sc.disturbance.build(),
+                            sc.t_final, x0=sc.x0, integrator=RK4(step, check=False),
+                            record_dt=0.05)
+        iae = br.metrics["IAE"][:, [0, 2]].sum(axis=1)
+        out[name] = {"iae_pos": iae.tolist(),
+                     "diverged": int(sum(s is Status.DIVERGED for s in br.status)),
+                     "n": n, "step": step}
+    return out
+
+
+def _spectrum_fraction(t, u, f_cut: float) -> float:
+    """Fraction of the (mean-removed) power of u above f_cut Hz."""
+    u = np.asarray(u) - np.mean(u)
+    if not np.all(np.isfinite(u)) or np.allclose(u, 0):
+        return math.nan
+    dt = t[1] - t[0]
+    P = np.abs(np.fft.rfft(u)) ** 2
+    f = np.fft.rfftfreq(u.size, dt)
+    return float(P[f > f_cut].sum() / P.sum())
+
+
+def _features(st: PaperStudy) -> dict:
+    """Table IV, measured; each definition is stated in the report."""
+    feats: dict[str, dict] = {}
+    for name in MAIN:
+        r = st.main[name]
+        if r.status is Status.DIVERGED:
+            feats[name] = {"diverged": True, "diverged_at": r.diverged_at}
+            continue
+        t, e, u = r.t, r.e, r.u
+        m = r.metrics
+        rec: dict = {"diverged": False}
+        rec["iae_pos"] = m["IAE"][0] + m["IAE"][2]
+        rec["itae_pos"] = m["ITAE"][0] + m["ITAE"][2]
+        und = st.undisturbed.get(name)
+        if und is not None and und.metrics is not None:
+            rec["iae_pos_undisturbed"] = und.metrics["IAE"][0] + und.metrics["IAE"][2]
+            rec["disturbance_ratio"] = rec["iae_pos"] / max(rec["iae_pos_undisturbed"], 1e-12)
+        rb = st.robustness.get(name)
+        if rb:
+            arr = np.array(rb["iae_pos"], dtype=float)
+            rec["perturbed_median_ratio"] = float(np.nanmedian(arr) / rec["iae_pos"])
+            rec["perturbed_max_ratio"] = float(np.nanmax(arr) / rec["iae_pos"])
+            rec["perturbed_diverged"] = rb["diverged"]
+        rec["tv_u_per_s"] = [v / (t[-1] - t[0]) for v in m["tv_u"]]
+        rec["hf_fraction"] = [_spectrum_fraction(t, u[:, j], 25.0) for j in range(2)]
+        calm = (t >= 0.5) & (t < 5.0)
+        rec["peak_pos_error_calm"] = float(np.max(np.abs(e[calm][:, [0, 2]])))
+        def settle(mask, t0):
+            tt, ee = t[mask], np.max(np.abs(e[mask][:, [0, 2]]), axis=1)
+            out = ee > TRACK_BAND
+            if not out.any():
+                return 0.0
+            last = np.flatnonzero(out)[-1]
+            return math.inf if last == tt.size - 1 else float(tt[last + 1] - t0)
+        rec["settle_time"] = settle(t < 5.0, 0.0)
+        rec["recovery_time"] = settle(t >= 10.0, 10.0)
+        rec["peak_u"] = m["peak_u"]
+        rec["rms_u"] = [math.sqrt(v / (t[-1] - t[0])) for v in m["effort"]]
+        feats[name] = rec
+    return feats
+
+
+def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = 8, seed: int = 0,
+                    variants: bool = True, on_step: Callable[[str], None] | None = None
+                    ) -> PaperStudy:
+    """Run the whole study (see the module docstring); ``on_step`` reports progress."""
+    sc = sc if sc is not None else builtin_scenario("paper")
+    tick = on_step or (lambda s: None)
+    names = [c.name for c in sc.controllers]
+    main = {}
+    for n in names:
+        tick(f"{n} (converged step)")
+        main[n] = _sim(sc, _ctrl(sc, n))
+    st = PaperStudy(sc, main)
+    if variants:
+        mpc_kw = {}
+        if "mpc" in names:
+            base = _ctrl(sc, "mpc")
+            mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
+                          q=base.q, r=base.r, plant=sc.plant.build())
+        for vname, kw in (("mpc_paper_model", dict(model="paper")),
+                          ("mpc_preview", dict(model="jacobian", disturbance="preview")),
+                          ("mpc_ltv_rest", dict(model="ltv_rest")),
+                          ("mpc_ltv_rest_preview", dict(model="ltv_rest", disturbance="preview"))):
+            if "mpc" not in names:
+                break
+            tick(vname)
+            st.variants[vname] = _sim(sc, MPC(name=vname, **mpc_kw, **kw),
+                                      integrator=_fixed(sc, main["mpc"]))
+        # variants run at the main run's step, with the halving check
+        t_short = 10.0 if sc.t_final > 10.0 else None
+        for n in names:
+            fixed = _fixed(sc, main[n])
+            if t_short is not None:
+                tick(f"{n} (T = 10 s)")
+                st.short[n] = _sim(sc, _ctrl(sc, n), t_final=t_short, integrator=fixed)
+            tick(f"{n} (no disturbance)")
+            st.undisturbed[n] = _sim(sc, _ctrl(sc, n), disturbance=zero(), integrator=fixed)
+        for n in names:
+            tick(f"{n} (ode4 at 0.01 s)")
+            st.simulink[n] = _sim(sc, _ctrl(sc, n), integrator=RK4(0.01))
+        if robustness_samples > 0:
+            steps = [r.step for r in main.values() if r.status is not Status.DIVERGED]
+            step = min(steps) if steps else 1e-3
+            tick(f"robustness ({robustness_samples} perturbed arms)")
+            st.robustness = _robustness(sc, names, robustness_samples, seed, max(step, 2.5e-4))
+        st.forensics = _linear_forensics(sc)
+    st.features = _features(st)
+    return st

@@ -1,0 +1,131 @@
+"""`armbench paper` end to end on a shortened scenario."""
+
+import csv
+import json
+import math
+import re
+import subprocess
+import sys
+
+import matplotlib.image as mpimg
+import pytest
+
+SHORT = """
+name = "paper-short"
+t_final = 3.0
+[integrator]
+method = "rk4"
+step = 0.001
+record_dt = 0.002
+[[reference.terms]]
+kind = "paper_reference"
+[[disturbance.terms]]
+kind = "paper_disturbance"
+t_on = 1.0
+t_off = 2.0
+amplitude = [20.0, 20.0]
+[[controllers]]
+name = "fuzzy"
+type = "fuzzy"
+[[controllers]]
+name = "pid"
+type = "pid"
+[[controllers]]
+name = "mpc"
+type = "mpc"
+"""
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "armbench", *args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("paper")
+    sc = d / "short.toml"
+    sc.write_text(SHORT)
+    out = d / "out"
+    p = _cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "2")
+    assert p.returncode == 0, p.stderr
+    return sc, out, p
+
+
+def test_every_file_exists(study):
+    _, out, p = study
+    for f in ("metrics.json", "table3.csv", "table3.md", "table4.md", "report.md", "report.html",
+              "scenario.toml", "timeseries_fuzzy.csv"):
+        assert (out / f).is_file(), f
+    figs = sorted((out / "figures").glob("*.png"))
+    assert len(figs) == 13
+    for f in figs:
+        img = mpimg.imread(f)
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300
+        assert f.with_suffix(".svg").read_text().lstrip().startswith("<?xml")
+    assert "Table III" in p.stdout and "report" in p.stdout
+
+
+def test_numbers_agree_across_outputs(study):
+    _, out, _ = study
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc["paper"]) >= {"fuzzy", "pid", "mpc"}
+    rows = {r["index"]: r for r in csv.DictReader((out / "table3.csv").open())}
+    md = (out / "table3.md").read_text()
+    report = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    for name in ("fuzzy", "pid", "mpc"):
+        rec = doc["controllers"][name]
+        for kind in ("IAE", "ITAE"):
+            for i in range(4):
+                row = rows[f"{kind}_e{i + 1}"]
+                if rec[kind] is None:
+                    assert row[f"{name}_ours"] == ""
+                    continue
+                v = rec[kind][i]
+                assert float(row[f"{name}_ours"]) == v
+                assert float(row[f"{name}_paper"]) == doc["paper"][name][kind][i]
+                txt = f"{v:.4g}"
+                assert txt in md and txt in report and txt in html
+    assert "holds" in md or "does not hold" in md
+    for v in doc["table3_verdicts"]:
+        assert v["verdict"] in ("holds", "does not hold", "cannot be judged")
+
+
+def test_report_is_self_contained(study):
+    _, out, _ = study
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 13
+    assert not re.search(r'(src|href)="(http|//|figures/)', html)
+
+
+def test_rerun_replaces_the_folder(study, tmp_path):
+    sc, out, _ = study
+    (out / "stale.txt").write_text("old")
+    p = _cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "0",
+             "--no-figures")
+    assert p.returncode == 0, p.stderr
+    assert not (out / "stale.txt").exists()
+    assert not (out / "figures").exists()
+    assert not list(out.parent.glob(".out.*"))
+
+
+def test_bad_input(tmp_path):
+    p = _cli("paper", "--frobnicate")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    p = _cli("paper", "--out", str(blocker / "sub"))
+    assert p.returncode == 2 and "not a folder" in p.stderr
+    assert p.stderr.strip().count("\n") == 0
+
+
+def test_features_have_definitions(study):
+    _, out, _ = study
+    t4 = (out / "table4.md").read_text()
+    for feat in ("robustness", "accuracy", "chattering", "smooth control", "fast tracking",
+                 "feedback", "implementable"):
+        assert f"## {feat}" in t4
+    assert t4.count("Definition:") == 7
+    doc = json.loads((out / "metrics.json").read_text())
+    f = doc["features"]["pid"]
+    assert not f["diverged"] and math.isfinite(f["iae_pos"])
