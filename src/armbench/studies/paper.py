@@ -178,8 +178,10 @@ def _features(st: PaperStudy) -> dict:
         rec["hf_fraction"] = [_spectrum_fraction(t, u[:, j], 25.0) for j in range(2)]
         calm = (t >= 0.5) & (t < 5.0)
         rec["peak_pos_error_calm"] = float(np.max(np.abs(e[calm][:, [0, 2]])))
-        def settle(mask, t0):
+        def settle(mask, t0, t=t, e=e):
             tt, ee = t[mask], np.max(np.abs(e[mask][:, [0, 2]]), axis=1)
+            if tt.size == 0:
+                return math.nan
             out = ee > TRACK_BAND
             if not out.any():
                 return 0.0
