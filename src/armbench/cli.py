@@ -159,6 +159,101 @@ def _check_writable(folder: Path) -> None:
 
 
 @app.command()
+def tune(
+    which: Annotated[str, typer.Argument(help="mpc (weights) or fuzzy (output-gain universe).")],
+    out_file: Annotated[Path | None, typer.Option("--out", help="Also write the rows as JSON.")] = None,
+) -> None:
+    """Sensitivity sweeps on the nominal paper scenario (the runs behind the defaults)."""
+    import json
+
+    from rich.table import Table
+
+    from .studies.outputs import clean_json
+    from .studies.tuning import best, fuzzy_gain_sweep, mpc_weight_sweep
+
+    if which not in ("mpc", "fuzzy"):
+        raise UserError(f"which: must be mpc or fuzzy, got {which!r}")
+    with _progress() as prog:
+        prog.add_task(f"sweeping {which}", total=None)
+        rows = mpc_weight_sweep() if which == "mpc" else fuzzy_gain_sweep()
+    keys = ["q_pos", "q_vel", "r"] if which == "mpc" else ["k_centre", "k_spread", "k_range"]
+    table = Table(title=f"{which} sweep (IAE e1..e4)")
+    for k in keys + ["status", "step", "IAE e1..e4", "IAE(e1)+IAE(e3)"]:
+        table.add_column(k)
+    for r in rows:
+        iae = "—" if r["IAE"] is None else ", ".join(f"{v:.3g}" for v in r["IAE"])
+        pos = "—" if r["iae_pos"] is None else f"{r['iae_pos']:.4g}"
+        st = r["status"] + (f" at {r['diverged_at']:.3g} s" if r["diverged_at"] else "")
+        table.add_row(*[str(r[k]) for k in keys], st, f"{r['step']:g}", iae, pos)
+    out.print(table)
+    b = best(rows)
+    if b is not None:
+        out.print("best: " + ", ".join(f"{k} = {b[k]}" for k in keys), markup=False)
+    if out_file is not None:
+        out_file.write_text(json.dumps(clean_json({"rows": rows, "best": b}), indent=2))
+
+
+@app.command()
+def montecarlo(
+    scenario: Annotated[Path | None, typer.Argument(help=_SCENARIO_HELP)] = None,
+    samples: Annotated[int, typer.Option(help="Number of paired samples.", min=1)] = 100,
+    seed: Annotated[int, typer.Option(help="Base seed of the draws.")] = 0,
+    out_dir: Annotated[Path, typer.Option("--out", help="Results folder (chunks kept for resume).")]
+    = Path("results/montecarlo"),
+    chunk_size: Annotated[int, typer.Option(help="Samples per chunk (task).", min=1)] = 25,
+    step: Annotated[float | None, typer.Option(
+        help="Fixed RK4 step for every controller (s); default: each one's converged step on "
+             "the nominal arm.")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, e.g. tcp://127.0.0.1:8786.")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Start a local Dask cluster with this many worker processes.", min=1)] = None,
+    fresh: Annotated[bool, typer.Option(help="Ignore chunks of an earlier run.")] = False,
+) -> None:
+    """Paired Monte-Carlo robustness study over the scenario's [uncertainty] table."""
+    import json
+
+    from .studies.mc_summary import summarize, summary_markdown, write_plots
+    from .studies.montecarlo import plan, run_montecarlo
+    from .studies.outputs import clean_json
+
+    sc = _scenario(scenario)
+    if not sc.uncertainty:
+        from .studies.paper import UNCERTAINTY
+        from .studies.scenario import Scenario
+
+        d = sc.to_dict()
+        d["uncertainty"] = UNCERTAINTY
+        sc = Scenario.from_dict(d)
+        out.print("no [uncertainty] in the scenario: every parameter uniform +-20 %")
+    if step is not None and not step > 0:
+        raise UserError(f"--step: must be > 0 s, got {step}")
+    _check_writable(out_dir)
+    pl = plan(sc, samples, seed, chunk_size, step)
+    with _progress() as prog:
+        task = prog.add_task("monte carlo chunks", total=pl.n_chunks)
+
+        def tick(done: int, total: int) -> None:
+            prog.update(task, completed=done)
+
+        df = run_montecarlo(pl, out_dir, scheduler=scheduler, workers=workers, resume=not fresh,
+                            on_chunk=tick)
+    df.to_parquet(out_dir / "samples.parquet", index=False)
+    s = summarize(df, seed)
+    s["plan"] = pl.to_dict()
+    (out_dir / "summary.json").write_text(json.dumps(clean_json(s), indent=2))
+    (out_dir / "summary.md").write_text(summary_markdown(s))
+    write_plots(df, out_dir / "figures")
+    for c, r in s["controllers"].items():
+        m = r["metrics"]["iae_pos"]
+        txt = "all diverged" if m is None else (
+            f"IAE(e1)+IAE(e3) mean {m['mean']:.4g} [{m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}]")
+        out.print(f"{c}: {r['diverged']}/{r['n']} diverged; {txt}")
+    out.print(s["verdict"])
+    out.print(f"written: {out_dir / 'samples.parquet'}, summary.json, summary.md, figures/")
+
+
+@app.command()
 def version() -> None:
     """Print the armbench version."""
     from . import __version__
@@ -178,7 +273,10 @@ def main(argv: list[str] | None = None) -> None:
     from .studies.scenario import ScenarioError
 
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
+        if isinstance(rv, int) and rv != 0:   # click reports an abort (Ctrl-C) this way
+            _line("interrupted (completed Monte-Carlo chunks are kept; rerun to resume)")
+            sys.exit(130)
     except (ScenarioError, OutputError, UserError, FisFormatError) as exc:
         _line(f"error: {exc}")
         sys.exit(2)

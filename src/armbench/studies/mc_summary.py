@@ -1,0 +1,145 @@
+"""Summaries of a Monte-Carlo run: intervals, paired comparisons, a robustness verdict."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+__all__ = ["summarize", "summary_markdown", "write_plots"]
+
+METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i in range(1, 5)]
+
+
+def _boot_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: float = 0.95):
+    if x.size == 0:
+        return (math.nan, math.nan)
+    idx = rng.integers(0, x.size, (n, x.size))
+    means = x[idx].mean(axis=1)
+    a = (1 - level) / 2
+    return (float(np.quantile(means, a)), float(np.quantile(means, 1 - a)))
+
+
+def summarize(df, seed: int = 0) -> dict:
+    """Per controller and metric: counts, mean with bootstrap 95 % interval, quantiles;
+    paired comparisons on IAE(e1)+IAE(e3); and which controller is most robust."""
+    from scipy.stats import wilcoxon
+
+    rng = np.random.default_rng(seed)
+    ctrls = list(dict.fromkeys(df["controller"]))
+    out: dict = {"controllers": {}, "paired": [], "n_samples": int(df["sample"].nunique())}
+    for c in ctrls:
+        d = df[df["controller"] == c]
+        ok = d[d["status"] != "diverged"]
+        rec = {"n": int(len(d)), "diverged": int((d["status"] == "diverged").sum()),
+               "metrics": {}}
+        for m in METRICS:
+            x = ok[m].to_numpy(dtype=float)
+            if x.size == 0:
+                rec["metrics"][m] = None
+                continue
+            lo, hi = _boot_ci(x, rng)
+            rec["metrics"][m] = {"mean": float(x.mean()), "ci95": [lo, hi],
+                                 "median": float(np.median(x)),
+                                 "q05": float(np.quantile(x, 0.05)),
+                                 "q95": float(np.quantile(x, 0.95)), "max": float(x.max())}
+        out["controllers"][c] = rec
+    piv = df.pivot(index="sample", columns="controller", values="iae_pos")
+    stat = df.pivot(index="sample", columns="controller", values="status")
+    for a, b in itertools.combinations(ctrls, 2):
+        both = (stat[a] != "diverged") & (stat[b] != "diverged")
+        diff = (piv[a] - piv[b])[both].to_numpy(dtype=float)
+        rec = {"a": a, "b": b, "n_paired": int(both.sum()),
+               "a_only_diverged": int(((stat[a] == "diverged") & (stat[b] != "diverged")).sum()),
+               "b_only_diverged": int(((stat[b] == "diverged") & (stat[a] != "diverged")).sum())}
+        if diff.size:
+            lo, hi = _boot_ci(diff, rng)
+            rec.update({"mean_diff": float(diff.mean()), "ci95": [lo, hi],
+                        "a_wins": float((diff < 0).mean())})
+            nz = diff[diff != 0]
+            rec["wilcoxon_p"] = float(wilcoxon(nz).pvalue) if nz.size >= 10 else None
+        out["paired"].append(rec)
+    # most robust: fewest divergences, then the smallest 95th percentile of IAE(e1)+IAE(e3)
+    def key(c):
+        r = out["controllers"][c]
+        q95 = r["metrics"]["iae_pos"]["q95"] if r["metrics"]["iae_pos"] else math.inf
+        return (r["diverged"], q95)
+    ranking = sorted(ctrls, key=key)
+    out["ranking"] = ranking
+    top = out["controllers"][ranking[0]]
+    m = top["metrics"]["iae_pos"]
+    out["verdict"] = (
+        f"most robust: {ranking[0]} ({top['diverged']} of {top['n']} samples diverged; "
+        f"IAE(e1)+IAE(e3) mean {m['mean']:.4g} [95 % CI {m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}], "
+        f"95th percentile {m['q95']:.4g})" if m else f"most robust: none (all diverged)")
+    return out
+
+
+def summary_markdown(s: dict) -> str:
+    lines = [f"# Monte-Carlo summary ({s['n_samples']} paired samples)", "", s["verdict"], "",
+             "## Per controller (non-diverged samples)", "",
+             "| controller | diverged | metric | mean | 95 % CI | median | q05 | q95 |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c, r in s["controllers"].items():
+        for m, v in r["metrics"].items():
+            if v is None:
+                lines.append(f"| {c} | {r['diverged']}/{r['n']} | {m} | — | — | — | — | — |")
+                continue
+            lines.append(f"| {c} | {r['diverged']}/{r['n']} | {m} | {v['mean']:.4g} | "
+                         f"[{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}] | {v['median']:.4g} | "
+                         f"{v['q05']:.4g} | {v['q95']:.4g} |")
+    lines += ["", "## Paired comparisons of IAE(e1)+IAE(e3) (a - b; negative: a better)", "",
+              "| a | b | paired n | mean diff | 95 % CI | a wins | Wilcoxon p | only a diverged | "
+              "only b diverged |", "|---|---|---|---|---|---|---|---|---|"]
+    for p in s["paired"]:
+        if "mean_diff" not in p:
+            lines.append(f"| {p['a']} | {p['b']} | 0 | — | — | — | — | {p['a_only_diverged']} | "
+                         f"{p['b_only_diverged']} |")
+            continue
+        pv = "—" if p.get("wilcoxon_p") is None else f"{p['wilcoxon_p']:.3g}"
+        lines.append(f"| {p['a']} | {p['b']} | {p['n_paired']} | {p['mean_diff']:.4g} | "
+                     f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] | {p['a_wins']:.1%} | {pv} | "
+                     f"{p['a_only_diverged']} | {p['b_only_diverged']} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_plots(df, folder) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    ctrls = list(dict.fromkeys(df["controller"]))
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    data = [np.log10(df[(df["controller"] == c) & (df["status"] != "diverged")]["iae_pos"]
+                     .to_numpy(dtype=float)) for c in ctrls]
+    ax.boxplot([d if d.size else [np.nan] for d in data], tick_labels=ctrls, showfliers=True)
+    ax.set_ylabel("log10 (IAE(e1) + IAE(e3))  (rad s)")
+    ax.set_title("IAE over perturbed arms (diverged samples excluded, counted in the summary)",
+                 fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = folder / "iae_distribution.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    piv = df.pivot(index="sample", columns="controller", values="iae_pos")
+    pairs = list(itertools.combinations(ctrls, 2))
+    if pairs:
+        fig, axes = plt.subplots(1, len(pairs), figsize=(4 * len(pairs), 3.4), squeeze=False)
+        for ax, (a, b) in zip(axes[0], pairs, strict=True):
+            d = (piv[a] - piv[b]).to_numpy(dtype=float)
+            d = d[np.isfinite(d)]
+            ax.hist(d, bins=30, color="0.5")
+            ax.axvline(0, color="k", lw=0.8)
+            ax.set_title(f"{a} - {b}", fontsize=9)
+            ax.set_xlabel("paired difference of IAE(e1)+IAE(e3)")
+        fig.tight_layout()
+        p = folder / "paired_differences.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths

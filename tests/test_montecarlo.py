@@ -1,0 +1,217 @@
+"""Monte-Carlo: paired draws, chunk independence, Dask backends, worker loss, resume."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from armbench.studies.mc_summary import summarize
+from armbench.studies.montecarlo import plan, run_chunk, run_montecarlo, sample_inputs
+from armbench.studies.scenario import Scenario, ScenarioError, load_scenario
+
+MC = """
+name = "mc-test"
+t_final = 2.0
+[integrator]
+method = "rk4"
+step = 0.001
+[[reference.terms]]
+kind = "paper_reference"
+[[disturbance.terms]]
+kind = "paper_disturbance"
+t_on = 0.5
+t_off = 1.5
+[uncertainty]
+p1 = { dist = "uniform", rel = 0.2 }
+p4 = { dist = "uniform", rel = 0.1 }
+fv = { dist = "normal", rel = 0.1 }
+fc1 = { dist = "lognormal", sigma = 0.2 }
+disturbance_amplitude = { dist = "uniform", rel = 0.2 }
+disturbance_omega = { dist = "uniform", rel = 0.1 }
+disturbance_phase = { dist = "uniform", abs = 0.5 }
+x0 = { dist = "normal", abs = 0.01 }
+[[controllers]]
+name = "pid"
+type = "pid"
+[[controllers]]
+name = "fuzzy"
+type = "fuzzy"
+"""
+
+
+@pytest.fixture(scope="module")
+def scen(tmp_path_factory):
+    p = tmp_path_factory.mktemp("mc") / "mc.toml"
+    p.write_text(MC)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(scen, tmp_path_factory):
+    sc = load_scenario(scen)
+    pl = plan(sc, 12, 7, chunk_size=4)
+    return run_montecarlo(pl, tmp_path_factory.mktemp("ref"))
+
+
+def test_draws_paired_and_independent_of_chunking(scen, reference):
+    sc = load_scenario(scen)
+    a = sample_inputs(sc, dict(sc.uncertainty), 7, 0, 12)
+    b = sample_inputs(sc, dict(sc.uncertainty), 7, 5, 9)
+    assert np.array_equal(a[0][5:9], b[0])
+    assert np.array_equal(a[2][5:9], b[2])
+    assert np.array_equal(a[1][6].program, b[1][1].program)
+    other = run_chunk(sc.to_dict(), 7, 5, 9, {"pid": 0.001, "fuzzy": 0.001})
+    ref = reference.set_index(["controller", "sample"]).sort_index()
+    got = other.set_index(["controller", "sample"]).sort_index()
+    pd.testing.assert_frame_equal(got, ref.loc[got.index], check_like=True)
+    # every controller saw the same arm
+    for c in ("factor_p1", "d_phase2"):
+        piv = reference.pivot(index="sample", columns="controller", values=c)
+        assert np.array_equal(piv["pid"], piv["fuzzy"])
+    assert reference["factor_p1"].nunique() == 12
+
+
+def test_summary_reports_divergence_and_pairs(reference):
+    s = summarize(reference, 0)
+    assert set(s["controllers"]) == {"pid", "fuzzy"}
+    assert s["n_samples"] == 12
+    p = s["paired"][0]
+    assert p["n_paired"] + p["a_only_diverged"] + p["b_only_diverged"] <= 12
+    assert "most robust" in s["verdict"]
+    m = s["controllers"]["pid"]["metrics"]["iae_pos"]
+    assert m["ci95"][0] <= m["mean"] <= m["ci95"][1]
+
+
+def test_invalid_uncertainty_rejected(tmp_path):
+    bad = MC.replace('p1 = { dist = "uniform", rel = 0.2 }', 'p1 = { dist = "uniform", rel = 2 }')
+    f = tmp_path / "bad.toml"
+    f.write_text(bad)
+    with pytest.raises(ScenarioError, match=r"uncertainty.p1.rel: must be <= 0.99"):
+        load_scenario(f)
+    f.write_text(MC.replace("[uncertainty]", "[uncertainty]\nmass = { dist = 'normal', rel = 1 }"))
+    with pytest.raises(ScenarioError, match="uncertainty.mass: unknown quantity"):
+        load_scenario(f)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(cmd):
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+@pytest.fixture
+def dask_cluster():
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = [_start([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                     "127.0.0.1", "--port", str(port), "--no-dashboard"])]
+    workers = []
+    try:
+        from distributed import Client
+
+        deadline = time.time() + 60
+        while True:
+            try:
+                Client(addr, timeout="2s").close()
+                break
+            except OSError:
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.5)
+        for _ in range(2):
+            w = _start([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nthreads",
+                        "1", "--no-nanny", "--host", "127.0.0.1", "--no-dashboard"])
+            workers.append(w)
+        with Client(addr, timeout="10s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield addr, workers
+    finally:
+        for p in workers + procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+def _cli(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "armbench", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_dask_scheduler_matches_local_and_survives_a_killed_worker(scen, dask_cluster, tmp_path):
+    addr, workers = dask_cluster
+    local = tmp_path / "local"
+    p = _cli("montecarlo", str(scen), "--samples", "24", "--seed", "3", "--chunk-size", "2",
+             "--out", str(local))
+    assert p.wait() == 0, p.stderr.read()
+    remote = tmp_path / "remote"
+    p = _cli("montecarlo", str(scen), "--samples", "24", "--seed", "3", "--chunk-size", "2",
+             "--out", str(remote), "--scheduler", addr)
+    chunks = remote / "chunks"
+    deadline = time.time() + 120
+    while not list(chunks.glob("chunk-*.parquet")) and time.time() < deadline:
+        time.sleep(0.05)
+    os.killpg(workers[0].pid, signal.SIGKILL)      # a worker lost mid-run
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+    a = pd.read_parquet(local / "samples.parquet")
+    b = pd.read_parquet(remote / "samples.parquet")
+    assert len(b) == 48 and b.groupby("controller")["sample"].nunique().eq(24).all()
+    pd.testing.assert_frame_equal(a, b)
+    sa = json.loads((local / "summary.json").read_text())
+    sb = json.loads((remote / "summary.json").read_text())
+    assert sa["controllers"] == sb["controllers"]
+
+
+def test_interrupted_local_run_resumes(scen, tmp_path):
+    full = tmp_path / "full"
+    assert _cli("montecarlo", str(scen), "--samples", "16", "--chunk-size", "1", "--out",
+                str(full)).wait() == 0
+    part = tmp_path / "part"
+    p = _cli("montecarlo", str(scen), "--samples", "16", "--chunk-size", "1", "--out", str(part))
+    chunks = part / "chunks"
+    deadline = time.time() + 120
+    while len(list(chunks.glob("chunk-*.parquet"))) < 3 and time.time() < deadline:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(timeout=60)
+    done = len(list(chunks.glob("chunk-*.parquet")))
+    assert rc != 0 and 3 <= done < 16, (rc, done)
+    assert not (part / "samples.parquet").exists()
+    assert _cli("montecarlo", str(scen), "--samples", "16", "--chunk-size", "1", "--out",
+                str(part)).wait() == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(full / "samples.parquet"),
+                                  pd.read_parquet(part / "samples.parquet"))
+    # chunks of a run with other settings are never mixed in: refused, or --fresh
+    p = _cli("montecarlo", str(scen), "--samples", "16", "--seed", "9", "--chunk-size", "1",
+             "--out", str(part))
+    assert p.wait() == 2 and "different run" in p.stderr.read()
+    p = _cli("montecarlo", str(scen), "--samples", "4", "--seed", "9", "--chunk-size", "1",
+             "--out", str(part), "--fresh")
+    assert p.wait() == 0
+    assert json.loads((part / "chunks" / "plan.json").read_text())["seed"] == 9
+    assert len(pd.read_parquet(part / "samples.parquet")) == 8
+
+
+def test_local_cluster_workers_identical(scen, reference, tmp_path):
+    sc = load_scenario(scen)
+    pl = plan(sc, 12, 7, chunk_size=4)
+    df = run_montecarlo(pl, tmp_path, workers=2)
+    pd.testing.assert_frame_equal(df, reference)
+
+
+def test_scenario_without_uncertainty_rejected_by_plan(tmp_path):
+    sc = Scenario.from_dict({"controllers": [{"type": "pid"}]})
+    with pytest.raises(ScenarioError, match="uncertainty"):
+        plan(sc, 10, 0)
