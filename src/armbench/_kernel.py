@@ -63,6 +63,25 @@ def _ref_state(ref, t, out, v, dv):
     out[3] = dv[1]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage(law_id, frac, h, t, nz, mode, xa, za, kp, ko, xdt, ddt, xs, zs, ua, pb, cp, ref,
+           dist, u, zo, sg, xdot):
+    """One RK4 stage: ``ko = f(t + frac h, y + frac h kp)``."""
+    for i in range(4):
+        xs[i] = xa[i] + frac * h * kp[i]
+    if mode == CONTINUOUS:
+        for c in range(nz):
+            zs[c] = za[c] + frac * h * kp[4 + c]
+        call_law(law_id, t + frac * h, xs, xdt, ddt, zs, cp, ref, dist, u, zo, sg)
+        for c in range(nz):
+            ko[4 + c] = zo[c]
+        xdot_kernel(xs, u[0], u[1], ddt[0], ddt[1], pb, xdot)
+    else:
+        xdot_kernel(xs, ua[0], ua[1], ddt[0], ddt[1], pb, xdot)
+    for i in range(4):
+        ko[i] = xdot[i]
+
+
 @njit(cache=True, error_model="numpy")
 def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
               t0, h, n_steps, rec_every, bound,
@@ -73,14 +92,19 @@ def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
     with ``Bd`` 1 (shared) or ``B``; outputs ``x_rec (B, R, 4)``, ``xd_rec (R, 4)``,
     ``u_rec (B, R, 2)``, ``d_rec (Bd, R, 2)``, ``s_rec (B, R, nsig)``,
     ``metrics (B, N_METRICS)``, ``status (B,)`` and ``t_div (B,)``.
+
+    The inner loop works on preallocated one-arm buffers (no array views are made
+    per step), which keeps numba's reference counting out of the hot path.
     """
     nb = x0.shape[0]
     shared_d = dist.shape[0] == 1
     ny = 4 + nz if mode == CONTINUOUS else 4
     y = np.empty((nb, 4 + nz))
     for b in range(nb):
-        y[b, :4] = x0[b]
-        y[b, 4:] = z0[b]
+        for i in range(4):
+            y[b, i] = x0[b, i]
+        for c in range(nz):
+            y[b, 4 + c] = z0[b, c]
         status[b] = OK
         t_div[b] = math.nan
         for c in range(N_METRICS):
@@ -88,124 +112,135 @@ def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
     uh = np.zeros((nb, 2))          # held (sampled) or last-evaluated output
     up = np.zeros((nb, 2))          # output at the previous major step
     sh = np.zeros((nb, max(nsig, 1)))
-    xd3 = np.empty((3, 4))
-    d3 = np.empty((3, 2))
+    # one-arm buffers, reused for every arm and step
+    xa = np.empty(4)
+    za = np.empty(max(nz, 1))
+    xs = np.empty(4)
+    zs = np.empty(max(nz, 1))
+    xd0 = np.empty(4)
+    xd1 = np.empty(4)
+    xd2 = np.empty(4)
+    dd0 = np.empty(2)
+    dd1 = np.empty(2)
+    dd2 = np.empty(2)
     v = np.empty(2)
     dv = np.empty(2)
     k1 = np.empty(4 + nz)
     k2 = np.empty(4 + nz)
     k3 = np.empty(4 + nz)
     k4 = np.empty(4 + nz)
-    ys = np.empty(4 + nz)
     u = np.empty(2)
+    ua = np.empty(2)
+    upa = np.empty(2)
     zo = np.empty(max(nz, 1))
     sg = np.empty(max(nsig, 1))
-    dd = np.empty(2)
     e = np.empty(4)
     xdot = np.empty(4)
+    pb = np.empty(p.shape[1])
+    mrow = np.empty(N_METRICS)
+    dist0 = dist[0]
+    distb = dist0
     ir = 0
     for k in range(n_steps + 1):
         t = t0 + k * h
         last = k == n_steps
-        _ref_state(ref, t, xd3[0], v, dv)
+        _ref_state(ref, t, xd0, v, dv)
         if not last:
-            _ref_state(ref, t + 0.5 * h, xd3[1], v, dv)
-            _ref_state(ref, t + h, xd3[2], v, dv)
+            _ref_state(ref, t + 0.5 * h, xd1, v, dv)
+            _ref_state(ref, t + h, xd2, v, dv)
         if shared_d:
-            signal_kernel(dist[0], t, d3[0], dv)
+            signal_kernel(dist0, t, dd0, dv)
             if not last:
-                signal_kernel(dist[0], t + 0.5 * h, d3[1], dv)
-                signal_kernel(dist[0], t + h, d3[2], dv)
+                signal_kernel(dist0, t + 0.5 * h, dd1, dv)
+                signal_kernel(dist0, t + h, dd2, dv)
         rec = (k % rec_every == 0) or last
         if rec:
             t_rec[ir] = t
-            xd_rec[ir] = xd3[0]
+            for i in range(4):
+                xd_rec[ir, i] = xd0[i]
         sample = mode != CONTINUOUS and k % sps == 0 and not last
         w = h if (k > 0 and not last) else 0.5 * h
         for b in range(nb):
             if status[b] != OK:
                 continue
-            pb = p[b]
+            for i in range(p.shape[1]):
+                pb[i] = p[b, i]
+            for i in range(4):
+                xa[i] = y[b, i]
+            for c in range(nz):
+                za[c] = y[b, 4 + c]
             if not shared_d:
-                signal_kernel(dist[b], t, d3[0], dv)
+                distb = dist[b]
+                signal_kernel(distb, t, dd0, dv)
                 if not last:
-                    signal_kernel(dist[b], t + 0.5 * h, d3[1], dv)
-                    signal_kernel(dist[b], t + h, d3[2], dv)
+                    signal_kernel(distb, t + 0.5 * h, dd1, dv)
+                    signal_kernel(distb, t + h, dd2, dv)
             # output at the major step t
-            if mode == CONTINUOUS:
-                call_law(law_id, t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
-                    u, zo, sg)
+            if mode == CONTINUOUS or sample:
+                call_law(law_id, t, xa, xd0, dd0, za, cp, ref, distb,
+                         u, zo, sg)
                 uh[b, 0] = u[0]
                 uh[b, 1] = u[1]
                 for c in range(nsig):
                     sh[b, c] = sg[c]
-                for c in range(nz):
-                    k1[4 + c] = zo[c]
-            elif sample:
-                call_law(law_id, t, y[b, :4], xd3[0], d3[0], y[b, 4:], cp, ref, dist[0 if shared_d else b],
-                    u, zo, sg)
-                uh[b, 0] = u[0]
-                uh[b, 1] = u[1]
-                for c in range(nsig):
-                    sh[b, c] = sg[c]
-                for c in range(nz):
-                    if mode == SAMPLED:
-                        y[b, 4 + c] += ts * zo[c]
-                    else:
-                        y[b, 4 + c] = zo[c]
-            if not (math.isfinite(uh[b, 0]) and math.isfinite(uh[b, 1])):
+                if mode == CONTINUOUS:
+                    for c in range(nz):
+                        k1[4 + c] = zo[c]
+                else:
+                    for c in range(nz):
+                        if mode == SAMPLED:
+                            za[c] += ts * zo[c]
+                        else:
+                            za[c] = zo[c]
+                        y[b, 4 + c] = za[c]
+            ua[0] = uh[b, 0]
+            ua[1] = uh[b, 1]
+            if not (math.isfinite(ua[0]) and math.isfinite(ua[1])):
                 status[b] = DIVERGED
                 t_div[b] = t
                 continue
             for i in range(4):
-                e[i] = y[b, i] - xd3[0, i]
-            _accumulate(metrics[b], t, w, e, uh[b], up[b], k == 0)
-            up[b, 0] = uh[b, 0]
-            up[b, 1] = uh[b, 1]
+                e[i] = xa[i] - xd0[i]
+            for c in range(N_METRICS):
+                mrow[c] = metrics[b, c]
+            upa[0] = up[b, 0]
+            upa[1] = up[b, 1]
+            _accumulate(mrow, t, w, e, ua, upa, k == 0)
+            for c in range(N_METRICS):
+                metrics[b, c] = mrow[c]
+            up[b, 0] = ua[0]
+            up[b, 1] = ua[1]
             if rec:
                 for i in range(4):
-                    x_rec[b, ir, i] = y[b, i]
-                u_rec[b, ir, 0] = uh[b, 0]
-                u_rec[b, ir, 1] = uh[b, 1]
+                    x_rec[b, ir, i] = xa[i]
+                u_rec[b, ir, 0] = ua[0]
+                u_rec[b, ir, 1] = ua[1]
                 if shared_d:
                     if b == 0:
-                        d_rec[0, ir, 0] = d3[0, 0]
-                        d_rec[0, ir, 1] = d3[0, 1]
+                        d_rec[0, ir, 0] = dd0[0]
+                        d_rec[0, ir, 1] = dd0[1]
                 else:
-                    d_rec[b, ir, 0] = d3[0, 0]
-                    d_rec[b, ir, 1] = d3[0, 1]
+                    d_rec[b, ir, 0] = dd0[0]
+                    d_rec[b, ir, 1] = dd0[1]
                 for c in range(nsig):
                     s_rec[b, ir, c] = sh[b, c]
             if last:
                 continue
             # --- one RK4 step -------------------------------------------------
-            xdot_kernel(y[b], uh[b, 0], uh[b, 1], d3[0, 0], d3[0, 1], pb, xdot)
+            xdot_kernel(xa, ua[0], ua[1], dd0[0], dd0[1], pb, xdot)
             for i in range(4):
                 k1[i] = xdot[i]
-            for s in range(3):
-                frac = 0.5 if s < 2 else 1.0
-                kp = k1 if s == 0 else (k2 if s == 1 else k3)
-                ko = k2 if s == 0 else (k3 if s == 1 else k4)
-                ti = 1 if s < 2 else 2
-                for i in range(ny):
-                    ys[i] = y[b, i] + frac * h * kp[i]
-                if mode == CONTINUOUS:
-                    call_law(law_id, t + frac * h, ys[:4], xd3[ti], d3[ti], ys[4:], cp, ref,
-                        dist[0 if shared_d else b], u, zo, sg)
-                    for c in range(nz):
-                        ko[4 + c] = zo[c]
-                    dd[0] = u[0]
-                    dd[1] = u[1]
-                else:
-                    dd[0] = uh[b, 0]
-                    dd[1] = uh[b, 1]
-                xdot_kernel(ys, dd[0], dd[1], d3[ti, 0], d3[ti, 1], pb, xdot)
-                for i in range(4):
-                    ko[i] = xdot[i]
+            _stage(law_id, 0.5, h, t, nz, mode, xa, za, k1, k2, xd1, dd1, xs, zs, ua, pb, cp,
+                   ref, distb, u, zo, sg, xdot)
+            _stage(law_id, 0.5, h, t, nz, mode, xa, za, k2, k3, xd1, dd1, xs, zs, ua, pb, cp,
+                   ref, distb, u, zo, sg, xdot)
+            _stage(law_id, 1.0, h, t, nz, mode, xa, za, k3, k4, xd2, dd2, xs, zs, ua, pb, cp,
+                   ref, distb, u, zo, sg, xdot)
             bad = False
             for i in range(ny):
-                y[b, i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                if not (abs(y[b, i]) <= bound):
+                val = y[b, i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                y[b, i] = val
+                if not (abs(val) <= bound):
                     bad = True
             if bad:
                 status[b] = DIVERGED

@@ -37,33 +37,35 @@ def signal_kernel(prog, t, val, der):
     der[0] = 0.0
     der[1] = 0.0
     for i in range(prog.shape[0]):
-        row = prog[i]
-        if t < row[6] or t >= row[7]:
+        if t < prog[i, 6] or t >= prog[i, 7]:
             continue
-        kind = int(row[0])
-        ch = int(row[1])
-        g = row[8]
+        kind = int(prog[i, 0])
+        ch = int(prog[i, 1])
+        g = prog[i, 8]
+        a = prog[i, 2]
+        b = prog[i, 3]
+        c = prog[i, 4]
+        d = prog[i, 5]
         if kind == 0:
-            val[ch] += g * row[2]
+            val[ch] += g * a
         elif kind == 1:
-            arg = row[3] * t + row[4]
-            val[ch] += g * (row[2] * math.sin(arg) + row[5])
-            der[ch] += g * row[2] * row[3] * math.cos(arg)
+            arg = b * t + c
+            val[ch] += g * (a * math.sin(arg) + d)
+            der[ch] += g * a * b * math.cos(arg)
         elif kind == 2:
-            dur = row[5]
-            s = (t - row[4]) / dur
+            s = (t - c) / d
             if s <= 0.0:
-                val[ch] += g * row[2]
+                val[ch] += g * a
             elif s >= 1.0:
-                val[ch] += g * row[3]
+                val[ch] += g * b
             else:
-                delta = row[3] - row[2]
+                delta = b - a
                 s3 = s * s * s
-                val[ch] += g * (row[2] + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
-                der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / dur
+                val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
+                der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
         elif kind == 3:
-            if row[4] <= t < row[4] + row[3]:
-                val[ch] += g * row[2] / row[3]
+            if c <= t < c + b:
+                val[ch] += g * a / b
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,0 +1,114 @@
+"""Closed-loop speed: plant-steps per second per core, fuzzy and PID loops.
+
+Run: ``python benchmarks/bench_loop.py``.  armbench's compiled loop at B = 1, 100, 1,000
+and 10,000 arms against the alternatives a user would pick: a plain numpy RK4 loop
+(vectorised over the batch) and python-control's ``input_output_response`` (one arm).
+A plant-step is one RK4 step of one arm.  Timings, not assertions.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from armbench import PID, RK4, TwoLinkArm, simulate_batch
+from armbench.controllers.fuzzy import FuzzyGainScheduler
+from armbench.signals import paper_disturbance, paper_reference
+
+H = 5e-4
+
+
+def armbench_rate(ctrl, batch: int, t_final: float) -> float:
+    arm = TwoLinkArm()
+    packed = np.tile(arm.packed, (batch, 1))
+    kw = dict(integrator=RK4(H, check=False), record_dt=t_final)
+    simulate_batch(packed[:1], ctrl, t_final=0.01, **kw)   # warm
+    t0 = time.perf_counter()
+    simulate_batch(packed, ctrl, t_final=t_final, **kw)
+    return batch * round(t_final / H) / (time.perf_counter() - t0)
+
+
+def numpy_pid_rate(batch: int, t_final: float) -> float:
+    """The same PID loop written as a plain numpy RK4 loop over the batch."""
+    arm = TwoLinkArm()
+    ref, dist = paper_reference(), paper_disturbance()
+    g = [(86.40, 518.48, 2.54, 119.91002), (13.0, 0.0, 9.0, 9.0)]
+    y = np.zeros((batch, 8))
+    y[:, 2] = 1.0
+
+    def f(t, y):
+        xd = ref.state(np.array([t]))[0]
+        d = dist(np.array([t]))[0]
+        u = np.empty((batch, 2))
+        zd = np.empty((batch, 4))
+        for j, (kp, ki, kd, n) in enumerate(g):
+            e = xd[2 * j] - y[:, 2 * j]
+            dt_ = n * (e - y[:, 5 + 2 * j])
+            u[:, j] = kp * e + ki * y[:, 4 + 2 * j] + kd * dt_
+            zd[:, 2 * j] = e
+            zd[:, 2 * j + 1] = dt_
+        return np.concatenate([arm.dynamics(y[:, :4], u, d), zd], axis=1)
+
+    n = round(t_final / H)
+    t0 = time.perf_counter()
+    for k in range(n):
+        t = k * H
+        k1 = f(t, y)
+        k2 = f(t + H / 2, y + H / 2 * k1)
+        k3 = f(t + H / 2, y + H / 2 * k2)
+        k4 = f(t + H, y + H * k3)
+        y = y + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return batch * n / (time.perf_counter() - t0)
+
+
+def python_control_rate(t_final: float) -> float:
+    import control
+
+    arm = TwoLinkArm()
+    ref, dist = paper_reference(), paper_disturbance()
+    g = [(86.40, 518.48, 2.54, 119.91002), (13.0, 0.0, 9.0, 9.0)]
+
+    def upd(t, y, u, params):
+        xd = ref.state(np.array([t]))[0]
+        d = dist(np.array([t]))[0]
+        tau = np.empty(2)
+        zd = np.empty(4)
+        for j, (kp, ki, kd, n) in enumerate(g):
+            e = xd[2 * j] - y[2 * j]
+            dt_ = n * (e - y[5 + 2 * j])
+            tau[j] = kp * e + ki * y[4 + 2 * j] + kd * dt_
+            zd[2 * j] = e
+            zd[2 * j + 1] = dt_
+        return np.concatenate([arm.dynamics(y[:4], tau, d), zd])
+
+    sys_ = control.nlsys(upd, None, states=8, inputs=0, outputs=8)
+    t = np.arange(0, t_final + H / 2, H)
+    x0 = np.zeros(8)
+    x0[2] = 1.0
+    t0 = time.perf_counter()
+    control.input_output_response(sys_, t, 0, x0, solve_ivp_method="RK45",
+                                  solve_ivp_kwargs={"max_step": H})
+    return (t.size - 1) / (time.perf_counter() - t0)
+
+
+def main():
+    print(f"step {H:g} s; plant-steps per second (one core)")
+    np_rate = numpy_pid_rate(1, 0.2)
+    np_rate_b = numpy_pid_rate(1000, 0.1)
+    pc_rate = python_control_rate(0.2)
+    print(f"numpy RK4 loop, PID: B=1 {np_rate:,.0f}; B=1000 {np_rate_b:,.0f}")
+    print(f"python-control input_output_response (RK45, max_step = step), PID, B=1: {pc_rate:,.0f}")
+    for name, ctrl in (("pid", PID()), ("fuzzy", FuzzyGainScheduler())):
+        for batch in (1, 100, 1000, 10000):
+            t_final = {1: 15.0, 100: 2.0, 1000: 0.5, 10000: 0.05}[batch]
+            if name == "fuzzy":
+                t_final /= 10
+            r = armbench_rate(ctrl, batch, t_final)
+            ref = np_rate if batch == 1 else np_rate_b
+            print(f"armbench {name:>5} B={batch:>6}: {r:>12,.0f}  ({r / ref:,.0f}x numpy loop, "
+                  f"{r / pc_rate:,.0f}x python-control)")
+
+
+if __name__ == "__main__":
+    main()
