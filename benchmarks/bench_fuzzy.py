@@ -64,7 +64,7 @@ def main():
         x = rng.uniform([-1.4, -250], [1.4, 250], (batch, 2))
         fis.evaluate(x)  # compile / warm
         reps = max(1, 20_000 // batch)
-        t = best_of(lambda: [fis.evaluate(x) for _ in range(reps)]) / (reps * batch)
+        t = best_of(lambda x=x, reps=reps: [fis.evaluate(x) for _ in range(reps)]) / (reps * batch)
         line = f"armbench batch {batch:>6}: {1 / t:>12,.0f} evals/s, {t_sk / t:>10,.0f}x compute()"
         if batch <= 100:
             sim_arr = ctrl.ControlSystemSimulation(system, clip_to_bounds=True, cache=False)

@@ -72,7 +72,7 @@ def summarize(df, seed: int = 0) -> dict:
     out["verdict"] = (
         f"most robust: {ranking[0]} ({top['diverged']} of {top['n']} samples diverged; "
         f"IAE(e1)+IAE(e3) mean {m['mean']:.4g} [95 % CI {m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}], "
-        f"95th percentile {m['q95']:.4g})" if m else f"most robust: none (all diverged)")
+        f"95th percentile {m['q95']:.4g})" if m else "most robust: none (all diverged)")
     return out
 
 
