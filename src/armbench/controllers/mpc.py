@@ -21,7 +21,6 @@ per arm); a failed or infeasible solve holds the last torque and is flagged in t
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -235,8 +234,3 @@ def ltv_gain_check(x, u_prev, plant: TwoLinkArm, ts: float):
     """The LTV model at ``(x, u_prev)`` (for tests and inspection)."""
     return ltv_model(np.asarray(x, float), np.asarray(u_prev, float), plant.packed, ts)
 
-
-def _timed(f):  # pragma: no cover - helper for benchmarks
-    t0 = time.perf_counter()
-    out = f()
-    return out, time.perf_counter() - t0

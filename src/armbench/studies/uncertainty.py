@@ -17,7 +17,6 @@ sample ``i`` is the same arm and disturbance for every controller and every chun
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,10 +29,6 @@ _GROUPS = {"fv": ("fv1", "fv2"), "fc": ("fc1", "fc2")}
 QUANTITIES = _PLANT + tuple(_GROUPS) + (
     "disturbance_amplitude", "disturbance_omega", "disturbance_phase", "x0")
 _DISTS = {"uniform": ("rel", "abs"), "normal": ("rel", "abs"), "lognormal": ("sigma",)}
-
-
-class _Err(ValueError):
-    pass
 
 
 def resolve_uncertainty(d: Any) -> dict:
@@ -126,6 +121,3 @@ def draw(unc: dict, seed: int, index: int) -> Draws:
         factors[p] = max(factors[p], 0.0)
     return Draws(factors, amp, om, ph, x0)  # type: ignore[arg-type]
 
-
-def _finite(v: float) -> bool:
-    return math.isfinite(v)

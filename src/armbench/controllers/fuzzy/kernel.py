@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .membership import mf_value
+from .membership import mf_value, pl_value
 
 # header layout of a packed system
 H_NIN, H_NOUT, H_NRULES, H_AND, H_OR, H_IMP, H_AGG, H_DEFUZZ, H_MODE, H_NPTS, H_CLIP = range(11)
@@ -35,28 +35,6 @@ def _mf(flat, var, k, x):
     j = start + k
     code = int(flat[int(flat[H_MFTYPE]) + j])
     return mf_value(code, flat, int(flat[H_MFPAR]) + 4 * j, x)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _pl(code, a, b, c, d, y):
-    """trimf (code 0: a, b, c) or trapmf (code 1: a, b, c, d) at y."""
-    if code == 0:
-        if y < a or y > c:
-            return 0.0
-        if y < b:
-            return (y - a) / (b - a)
-        if y == b:
-            return 1.0
-        return (c - y) / (c - b)
-    if y < a or y > d:
-        return 0.0
-    if y < b:
-        return (y - a) / (b - a)
-    if y <= c:
-        return 1.0
-    if y < d:
-        return (d - y) / (d - c)
-    return 1.0 if c == d else 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -87,7 +65,7 @@ def fis_firing(flat, x, alpha, mu):
             code = int(flat[mft + j])
             off = mfp + 4 * j
             if code <= 1:
-                mu[j] = _pl(code, flat[off], flat[off + 1], flat[off + 2], flat[off + 3], xi)
+                mu[j] = pl_value(code, flat[off], flat[off + 1], flat[off + 2], flat[off + 3], xi)
             else:
                 mu[j] = mf_value(code, flat, off, xi)
     for r in range(nr):
@@ -177,7 +155,7 @@ def _terms(flat, o, alpha, tk, ts, tl):
 @njit(cache=True, error_model="numpy", inline="always")
 def _term_at(tp, j, imp, y):
     o = 7 * j
-    mu = _pl(int(tp[o]), tp[o + 1], tp[o + 2], tp[o + 3], tp[o + 4], y)
+    mu = pl_value(int(tp[o]), tp[o + 1], tp[o + 2], tp[o + 3], tp[o + 4], y)
     if tp[o + 5] < 0:
         mu = 1.0 - mu
     lev = tp[o + 6]
@@ -198,6 +176,14 @@ def _agg_at(tp, nt, imp, agg, y):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _output_setup(flat, o):
+    """Variable index, universe ends, implication and aggregation of output ``o``."""
+    var = int(flat[H_NIN]) + o
+    rng = int(flat[H_RANGES]) + 2 * var
+    return var, flat[rng], flat[rng + 1], int(flat[H_IMP]), int(flat[H_AGG])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
     """Exact centroid moment and area of the aggregate of output ``o`` (piecewise-linear case).
 
@@ -207,13 +193,7 @@ def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
     linear, so the trapezoid sums below are exact.  ``pts`` and ``extra`` are scratch
     (sizes in :func:`work_size`).
     """
-    nin = int(flat[H_NIN])
-    var = nin + o
-    rng = int(flat[H_RANGES]) + 2 * var
-    lo = flat[rng]
-    hi = flat[rng + 1]
-    imp = int(flat[H_IMP])
-    agg = int(flat[H_AGG])
+    var, lo, hi, imp, agg = _output_setup(flat, o)
     start = int(flat[int(flat[H_VSTART]) + var])
     mft = int(flat[H_MFTYPE])
     mfp = int(flat[H_MFPAR])
@@ -319,13 +299,7 @@ def _exact_centroid(flat, o, tk, ts, tl, nt, pts, extra):
 
 @njit(cache=True, error_model="numpy")
 def _grid_defuzz(flat, o, tk, ts, tl, nt, method, matlab, npts):
-    nin = int(flat[H_NIN])
-    var = nin + o
-    rng = int(flat[H_RANGES]) + 2 * var
-    lo = flat[rng]
-    hi = flat[rng + 1]
-    imp = int(flat[H_IMP])
-    agg = int(flat[H_AGG])
+    var, lo, hi, imp, agg = _output_setup(flat, o)
     ys = np.empty(npts)
     gs = np.empty(npts)
     for i in range(npts):

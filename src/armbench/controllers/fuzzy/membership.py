@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-__all__ = ["MF_CODES", "MF_NPARAMS", "PIECEWISE_LINEAR", "mf_value", "mf_vertices"]
+__all__ = ["MF_CODES", "MF_NPARAMS", "PIECEWISE_LINEAR", "mf_value", "pl_value", "validate_mf"]
 
 MF_CODES = {"trimf": 0, "trapmf": 1, "gaussmf": 2, "gauss2mf": 3, "gbellmf": 4, "sigmf": 5,
             "zmf": 6, "smf": 7}
@@ -72,15 +71,9 @@ def _mf_smooth(code, p0, p1, p2, p3, x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def mf_value(code, p, o, x):
-    """Membership of ``x`` in the function ``code`` with parameters ``p[o:o + 4]``.
-
-    The piecewise-linear shapes are evaluated inline; the others in a separate call.
-    """
+def pl_value(code, a, b, c, d, x):
+    """The piecewise-linear shapes: trimf (code 0: a, b, c) or trapmf (code 1: a, b, c, d)."""
     if code == 0:
-        a = p[o]
-        b = p[o + 1]
-        c = p[o + 2]
         if x < a or x > c:
             return 0.0
         if x < b:
@@ -88,48 +81,26 @@ def mf_value(code, p, o, x):
         if x == b:
             return 1.0
         return (c - x) / (c - b)
-    if code == 1:
-        a = p[o]
-        b = p[o + 1]
-        c = p[o + 2]
-        d = p[o + 3]
-        if x < a or x > d:
-            return 0.0
-        if x < b:
-            return (x - a) / (b - a)
-        if x <= c:
-            return 1.0
-        if x < d:
-            return (d - x) / (d - c)
-        return 1.0 if c == d else 0.0
+    if x < a or x > d:
+        return 0.0
+    if x < b:
+        return (x - a) / (b - a)
+    if x <= c:
+        return 1.0
+    if x < d:
+        return (d - x) / (d - c)
+    return 1.0 if c == d else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mf_value(code, p, o, x):
+    """Membership of ``x`` in the function ``code`` with parameters ``p[o:o + 4]``.
+
+    The piecewise-linear shapes are evaluated inline; the others in a separate call.
+    """
+    if code <= 1:
+        return pl_value(code, p[o], p[o + 1], p[o + 2], p[o + 3], x)
     return _mf_smooth(code, p[o], p[o + 1], p[o + 2], p[o + 3], x)
-
-
-@njit(cache=True, error_model="numpy")
-def mf_vertices(code, p, out):
-    """Breakpoints of a piecewise-linear function into ``out``; returns their count."""
-    if code == 0:
-        out[0] = p[0]
-        out[1] = p[1]
-        out[2] = p[2]
-        return 3
-    if code == 1:
-        for i in range(4):
-            out[i] = p[i]
-        return 4
-    return 0
-
-
-def evaluate_mf(name: str, params, x) -> np.ndarray:
-    """Membership values of a named function at ``x`` (any shape)."""
-    code = MF_CODES[name]
-    p = np.asarray(params, dtype=float)
-    xs = np.asarray(x, dtype=float)
-    flat = xs.reshape(-1)
-    pp = np.zeros(4)
-    pp[:p.size] = p
-    out = np.array([mf_value(code, pp, 0, v) for v in flat])
-    return out.reshape(xs.shape)
 
 
 def validate_mf(name: str, params, where: str) -> tuple[float, ...]:
