@@ -95,3 +95,22 @@ def test_auto_integrator_steps():
     assert AutoRK4(1e-3, 1.25e-4).steps() == (1e-3, 5e-4, 2.5e-4, 1.25e-4)
     with pytest.raises(ValueError, match="min_step"):
         AutoRK4(1e-3, 1e-2)
+
+
+def test_pid_output_limits_with_clamping_anti_windup():
+    """Clamping: the integrator stops while the output is saturated and the error pushes
+    further into saturation, and runs again as soon as the error reverses."""
+    ctrl = PID(PIDGains(100.0, 50.0, 0.0, 10.0), PIDGains(1.0, 0.0, 0.0, 10.0), u_max=(5.0, 5.0))
+    z = np.array([[2.0, 0.0, 0.0, 0.0]])
+    up = np.array([[0.0, 0.0, 0.0, 0.0]])     # error +1 rad on joint 1: saturates at +5
+    xd = np.array([[1.0, 0.0, 0.0, 0.0]])
+    u, zd = ctrl.step(0.0, up, xd, z)
+    assert u[0, 0] == 5.0 and zd[0, 0] == 0.0
+    down = np.array([[2.0, 0.0, 0.0, 0.0]])   # error -1 rad while saturated at +5? no: -5
+    u, zd = ctrl.step(0.0, down, xd, np.array([[20.0, 0.0, 0.0, 0.0]]))
+    # 100 * (-1) + 50 * 20 = 900 -> saturated at +5, error negative: integrate (unwind)
+    assert u[0, 0] == 5.0 and zd[0, 0] == -1.0
+    kw = dict(t_final=4.0, integrator=RK4(5e-4, check=False), record_dt=None)
+    lim = simulate(None, PID(u_max=(150.0, 150.0)), **kw)
+    assert lim.status is Status.OK
+    assert np.all(np.abs(lim.u) <= 150.0 + 1e-12)

@@ -116,7 +116,7 @@ def paper(
         raise UserError(f"--scenario: the paper study needs controllers named "
                         f"{', '.join(MAIN)}; the file has {', '.join(sorted(names))}")
     _check_writable(out_dir)
-    n_steps = 2 + 4 + 3 * 3 + (1 if robustness_samples else 0)
+    n_steps = 3 + 4 + 3 * 3 + (1 if robustness_samples else 0)
     with _progress() as prog:
         task = prog.add_task("paper study", total=n_steps)
 

@@ -81,9 +81,10 @@ def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None)
 
 
 def _fixed(sc: Scenario, r: Result) -> RK4:
-    """RK4 at the step a main run ended on (1e-3 s if it diverged), with the halving check."""
+    """RK4 at the step a main run converged at (the initial step if it did not converge),
+    with the halving check."""
     ig = sc.integrator
-    step = r.step if r.status is not Status.DIVERGED else ig.initial_step
+    step = r.step if r.status is Status.OK else ig.initial_step
     return RK4(step, True, ig.rtol, ig.atol, ig.bound)
 
 
@@ -195,47 +196,85 @@ def _features(st: PaperStudy) -> dict:
     return feats
 
 
+def _job(scenario: dict, kind: str, name: str, opts: dict):
+    """One run of the study (a top-level function, so it can run in a worker process)."""
+    sc = Scenario.from_dict(scenario)
+    if kind == "mpc_variant":
+        ctrl = MPC(name=name, plant=sc.plant.build(), **opts["mpc"])
+    else:
+        ctrl = _ctrl(sc, name)
+    integ = None if opts.get("step") is None else RK4(opts["step"], True, sc.integrator.rtol,
+                                                      sc.integrator.atol, sc.integrator.bound)
+    if kind == "simulink":
+        integ = RK4(0.01, True, sc.integrator.rtol, sc.integrator.atol, sc.integrator.bound)
+    return _sim(sc, ctrl, t_final=opts.get("t_final"),
+                disturbance=zero() if kind == "undisturbed" else None, integrator=integ)
+
+
+def _run_jobs(jobs, sc: Scenario, workers: int, tick):
+    """Run ``(key, kind, name, opts)`` jobs; results by key, in a pool when workers > 1."""
+    out = {}
+    if workers <= 1 or len(jobs) <= 1:
+        for key, kind, name, opts in jobs:
+            tick(key)
+            out[key] = _job(sc.to_dict(), kind, name, opts)
+        return out
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futs = {pool.submit(_job, sc.to_dict(), kind, name, opts): key
+                for key, kind, name, opts in jobs}
+        for f in as_completed(futs):
+            out[futs[f]] = f.result()
+            tick(futs[f])
+    return out
+
+
 def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = 8, seed: int = 0,
-                    variants: bool = True, on_step: Callable[[str], None] | None = None
-                    ) -> PaperStudy:
-    """Run the whole study (see the module docstring); ``on_step`` reports progress."""
+                    variants: bool = True, workers: int | None = None,
+                    on_step: Callable[[str], None] | None = None) -> PaperStudy:
+    """Run the whole study (see the module docstring); ``on_step`` reports progress.
+
+    Independent runs go to ``workers`` processes (default: the machine's cores, at most 4).
+    """
+    import os
+
     sc = sc if sc is not None else builtin_scenario("paper")
     tick = on_step or (lambda s: None)
+    workers = workers if workers is not None else min(4, os.cpu_count() or 1)
     names = [c.name for c in sc.controllers]
-    main = {}
-    for n in names:
-        tick(f"{n} (converged step)")
-        main[n] = _sim(sc, _ctrl(sc, n))
+    main = _run_jobs([(n, "main", n, {}) for n in names], sc, workers, tick)
+    main = {n: main[n] for n in names}
     st = PaperStudy(sc, main)
     if variants:
-        mpc_kw = {}
+        jobs = []
         if "mpc" in names:
             base = _ctrl(sc, "mpc")
             mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
-                          q=base.q, r=base.r, plant=sc.plant.build())
-        for vname, kw in (("mpc_paper_model", dict(model="paper")),
-                          ("mpc_preview", dict(model="jacobian", disturbance="preview")),
-                          ("mpc_ltv_rest", dict(model="ltv_rest")),
-                          ("mpc_ltv_rest_preview", dict(model="ltv_rest", disturbance="preview"))):
-            if "mpc" not in names:
-                break
-            tick(vname)
-            st.variants[vname] = _sim(sc, MPC(name=vname, **mpc_kw, **kw),
-                                      integrator=_fixed(sc, main["mpc"]))
-        # variants run at the main run's step, with the halving check
+                          q=tuple(base.q), r=tuple(base.r))
+            step = _fixed(sc, main["mpc"]).step
+            for vname, kw in (("mpc_paper_model", dict(model="paper")),
+                              ("mpc_preview", dict(model="jacobian", disturbance="preview")),
+                              ("mpc_ltv_rest", dict(model="ltv_rest")),
+                              ("mpc_ltv_rest_preview", dict(model="ltv_rest",
+                                                            disturbance="preview"))):
+                jobs.append((("variant", vname), "mpc_variant", vname,
+                             {"mpc": {**mpc_kw, **kw}, "step": step}))
         t_short = 10.0 if sc.t_final > 10.0 else None
         for n in names:
-            fixed = _fixed(sc, main[n])
+            step = _fixed(sc, main[n]).step      # variants at the main run's step, checked
             if t_short is not None:
-                tick(f"{n} (T = 10 s)")
-                st.short[n] = _sim(sc, _ctrl(sc, n), t_final=t_short, integrator=fixed)
-            tick(f"{n} (no disturbance)")
-            st.undisturbed[n] = _sim(sc, _ctrl(sc, n), disturbance=zero(), integrator=fixed)
-        for n in names:
-            tick(f"{n} (ode4 at 0.01 s)")
-            st.simulink[n] = _sim(sc, _ctrl(sc, n), integrator=RK4(0.01))
+                jobs.append((("short", n), "short", n, {"t_final": t_short, "step": step}))
+            jobs.append((("undisturbed", n), "undisturbed", n, {"step": step}))
+            jobs.append((("simulink", n), "simulink", n, {}))
+        res = _run_jobs(jobs, sc, workers, lambda k: tick(f"{k[1]} ({k[0]})"))
+        for (group, n), r in sorted(res.items(), key=lambda kv: [j[0] for j in jobs].index(kv[0])):
+            {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
+             "simulink": st.simulink}[group][n] = r
         if robustness_samples > 0:
-            steps = [r.step for r in main.values() if r.status is not Status.DIVERGED]
+            steps = [r.step for r in main.values() if r.status is Status.OK]
             step = min(steps) if steps else 1e-3
             tick(f"robustness ({robustness_samples} perturbed arms)")
             st.robustness = _robustness(sc, names, robustness_samples, seed, max(step, 2.5e-4))
