@@ -63,25 +63,6 @@ def _ref_state(ref, t, out, v, dv):
     out[3] = dv[1]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _stage(law_id, frac, h, t, nz, mode, xa, za, kp, ko, xdt, ddt, xs, zs, ua, pb, cp, ref,
-           dist, u, zo, sg, xdot):
-    """One RK4 stage: ``ko = f(t + frac h, y + frac h kp)``."""
-    for i in range(4):
-        xs[i] = xa[i] + frac * h * kp[i]
-    if mode == CONTINUOUS:
-        for c in range(nz):
-            zs[c] = za[c] + frac * h * kp[4 + c]
-        call_law(law_id, t + frac * h, xs, xdt, ddt, zs, cp, ref, dist, u, zo, sg)
-        for c in range(nz):
-            ko[4 + c] = zo[c]
-        xdot_kernel(xs, u[0], u[1], ddt[0], ddt[1], pb, xdot)
-    else:
-        xdot_kernel(xs, ua[0], ua[1], ddt[0], ddt[1], pb, xdot)
-    for i in range(4):
-        ko[i] = xdot[i]
-
-
 @njit(cache=True, error_model="numpy")
 def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
               t0, h, n_steps, rec_every, bound,
@@ -125,10 +106,9 @@ def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
     dd2 = np.empty(2)
     v = np.empty(2)
     dv = np.empty(2)
-    k1 = np.empty(4 + nz)
-    k2 = np.empty(4 + nz)
-    k3 = np.empty(4 + nz)
-    k4 = np.empty(4 + nz)
+    ks = np.empty((4, 4 + nz))          # the four RK4 slopes
+    xdt = np.empty(4)
+    ddt = np.empty(2)
     u = np.empty(2)
     ua = np.empty(2)
     upa = np.empty(2)
@@ -185,7 +165,7 @@ def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
                     sh[b, c] = sg[c]
                 if mode == CONTINUOUS:
                     for c in range(nz):
-                        k1[4 + c] = zo[c]
+                        ks[0, 4 + c] = zo[c]
                 else:
                     for c in range(nz):
                         if mode == SAMPLED:
@@ -226,19 +206,32 @@ def run_batch(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
                     s_rec[b, ir, c] = sh[b, c]
             if last:
                 continue
-            # --- one RK4 step -------------------------------------------------
+            # --- one RK4 step (stages written out: no helper with array arguments
+            # in the hot loop, which numba's reference counting makes slow) ------
             xdot_kernel(xa, ua[0], ua[1], dd0[0], dd0[1], pb, xdot)
             for i in range(4):
-                k1[i] = xdot[i]
-            _stage(law_id, 0.5, h, t, nz, mode, xa, za, k1, k2, xd1, dd1, xs, zs, ua, pb, cp,
-                   ref, distb, u, zo, sg, xdot)
-            _stage(law_id, 0.5, h, t, nz, mode, xa, za, k2, k3, xd1, dd1, xs, zs, ua, pb, cp,
-                   ref, distb, u, zo, sg, xdot)
-            _stage(law_id, 1.0, h, t, nz, mode, xa, za, k3, k4, xd2, dd2, xs, zs, ua, pb, cp,
-                   ref, distb, u, zo, sg, xdot)
+                ks[0, i] = xdot[i]
+            for s in range(3):
+                frac = 0.5 if s < 2 else 1.0
+                for i in range(4):
+                    xs[i] = xa[i] + frac * h * ks[s, i]
+                    xdt[i] = xd1[i] if s < 2 else xd2[i]
+                ddt[0] = dd1[0] if s < 2 else dd2[0]
+                ddt[1] = dd1[1] if s < 2 else dd2[1]
+                if mode == CONTINUOUS:
+                    for c in range(nz):
+                        zs[c] = za[c] + frac * h * ks[s, 4 + c]
+                    call_law(law_id, t + frac * h, xs, xdt, ddt, zs, cp, ref, distb, u, zo, sg)
+                    for c in range(nz):
+                        ks[s + 1, 4 + c] = zo[c]
+                    xdot_kernel(xs, u[0], u[1], ddt[0], ddt[1], pb, xdot)
+                else:
+                    xdot_kernel(xs, ua[0], ua[1], ddt[0], ddt[1], pb, xdot)
+                for i in range(4):
+                    ks[s + 1, i] = xdot[i]
             bad = False
             for i in range(ny):
-                val = y[b, i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                val = y[b, i] + h / 6.0 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
                 y[b, i] = val
                 if not (abs(val) <= bound):
                     bad = True

@@ -25,7 +25,7 @@ def hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig):
     zout[1] = z[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def call_law(law_id, t, x, xd, d, z, params, ref, dist, u, zout, sig):
     if law_id == PID:
         pid_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
