@@ -94,6 +94,7 @@ def python_control_rate(t_final: float) -> float:
 
 def main():
     print(f"step {H:g} s; plant-steps per second (one core)")
+    numpy_pid_rate(2, 0.002)      # warm the compiled plant used by the numpy loop
     np_rate = numpy_pid_rate(1, 0.2)
     np_rate_b = numpy_pid_rate(1000, 0.1)
     pc_rate = python_control_rate(0.2)
@@ -106,8 +107,9 @@ def main():
                 t_final /= 10
             r = armbench_rate(ctrl, batch, t_final)
             ref = np_rate if batch == 1 else np_rate_b
-            print(f"armbench {name:>5} B={batch:>6}: {r:>12,.0f}  ({r / ref:,.0f}x numpy loop, "
-                  f"{r / pc_rate:,.0f}x python-control)")
+            vs_np = f"{r / ref:,.1f}x numpy PID loop, " if name == "pid" else ""
+            print(f"armbench {name:>5} B={batch:>6}: {r:>12,.0f}  ({vs_np}"
+                  f"{r / pc_rate:,.0f}x python-control PID)")
 
 
 if __name__ == "__main__":
