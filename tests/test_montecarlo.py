@@ -214,3 +214,18 @@ def test_scenario_without_uncertainty_rejected_by_plan(tmp_path):
     sc = Scenario.from_dict({"controllers": [{"type": "pid"}]})
     with pytest.raises(ScenarioError, match="uncertainty"):
         plan(sc, 10, 0)
+
+
+def test_non_physical_draws_are_redrawn_and_counted(tmp_path):
+    wide = MC.replace('p1 = { dist = "uniform", rel = 0.2 }', 'p1 = { dist = "uniform", rel = 0.6 }')
+    wide = wide.replace('p4 = { dist = "uniform", rel = 0.1 }', 'p4 = { dist = "uniform", rel = 0.6 }')
+    f = tmp_path / "wide.toml"
+    f.write_text(wide)
+    sc = load_scenario(f)
+    packed, _, _, draws = sample_inputs(sc, dict(sc.uncertainty), 1, 0, 40)
+    p1, p2, p3, p4 = packed[:, 0], packed[:, 1], packed[:, 2], packed[:, 3]
+    assert np.all(p1 * p2 > p3**2 + p4**2)
+    redraws = [d.plant_factors["redraws"] for d in draws]
+    assert sum(r > 0 for r in redraws) > 0
+    again = sample_inputs(sc, dict(sc.uncertainty), 1, 0, 40)[0]
+    assert np.array_equal(packed, again)

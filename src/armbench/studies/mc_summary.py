@@ -29,6 +29,9 @@ def summarize(df, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     ctrls = list(dict.fromkeys(df["controller"]))
     out: dict = {"controllers": {}, "paired": [], "n_samples": int(df["sample"].nunique())}
+    if "redraws" in df:
+        per = df.groupby("sample")["redraws"].first()
+        out["redrawn_samples"] = int((per > 0).sum())
     for c in ctrls:
         d = df[df["controller"] == c]
         ok = d[d["status"] != "diverged"]
@@ -78,6 +81,8 @@ def summarize(df, seed: int = 0) -> dict:
 
 def summary_markdown(s: dict) -> str:
     lines = [f"# Monte-Carlo summary ({s['n_samples']} paired samples)", "", s["verdict"], "",
+             f"Samples redrawn because the draw was not a physical arm (inertia matrix not "
+             f"positive definite): {s.get('redrawn_samples', 0)}.", "",
              "## Per controller (non-diverged samples)", "",
              "| controller | diverged | metric | mean | 95 % CI | median | q05 | q95 |",
              "|---|---|---|---|---|---|---|---|"]

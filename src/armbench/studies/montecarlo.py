@@ -26,12 +26,11 @@ import numpy as np
 
 from .. import __version__
 from ..integrators import RK4
-from ..plants.two_link import TwoLinkParams
 from ..signals import Signal
 from ..signals import program as P
 from ..simulate import simulate, simulate_batch
 from .scenario import Scenario, ScenarioError
-from .uncertainty import draw
+from .uncertainty import draw_arm
 
 __all__ = ["MonteCarloPlan", "plan", "run_chunk", "run_montecarlo"]
 
@@ -109,13 +108,8 @@ def sample_inputs(sc: Scenario, unc: dict, seed: int, lo: int, hi: int):
     prog = sc.disturbance.build().program
     packed, dists, x0s, draws = [], [], [], []
     for i in range(lo, hi):
-        dr = draw(unc, seed, i)
-        kw = {k: getattr(base, k) * f for k, f in dr.plant_factors.items()}
-        try:
-            params = TwoLinkParams(**kw)
-        except ValueError as exc:  # a draw outside the physical range is reported, not hidden
-            raise ScenarioError(f"uncertainty: sample {i} draws an invalid arm ({exc}); "
-                                "narrow the distributions") from None
+        params, dr, redraws = draw_arm(unc, seed, i, base)
+        dr.plant_factors["redraws"] = float(redraws)
         packed.append(params.packed(sc.plant.friction_eps))
         dists.append(_perturbed_disturbance(prog, dr.amplitude, dr.omega, dr.phase))
         x0s.append(np.asarray(sc.x0) + np.asarray(dr.x0_offset))
@@ -149,7 +143,7 @@ def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, floa
                 rec[f"effort_u{j + 1}"] = float(br.metrics["effort"][k, j])
             dr = draws[k]
             for p, f in dr.plant_factors.items():
-                rec[f"factor_{p}"] = f
+                rec["redraws" if p == "redraws" else f"factor_{p}"] = f
             for j in range(2):
                 rec[f"d_amplitude{j + 1}"] = dr.amplitude[j]
                 rec[f"d_omega{j + 1}"] = dr.omega[j]

@@ -17,12 +17,11 @@ import numpy as np
 from ..controllers.mpc import MPC
 from ..integrators import RK4
 from ..plants.linearize import jacobian, paper_model
-from ..plants.two_link import TwoLinkParams
 from ..results import Result, Status
 from ..signals import zero
 from ..simulate import simulate, simulate_batch
 from .scenario import Scenario, builtin_scenario
-from .uncertainty import draw
+from .uncertainty import draw_arm
 
 __all__ = ["PAPER_TABLE3", "PaperStudy", "run_paper_study"]
 
@@ -122,12 +121,8 @@ def _robustness(sc: Scenario, names, n: int, seed: int, step: float) -> dict:
     base = sc.plant.params
     packed = []
     for i in range(n):
-        dr = draw(UNCERTAINTY, seed, i)
-        kw = {k: getattr(base, k) * f for k, f in dr.plant_factors.items()}
-        try:
-            packed.append(TwoLinkParams(**kw).packed(sc.plant.friction_eps))
-        except ValueError:
-            packed.append(base.packed(sc.plant.friction_eps))
+        params, _, _ = draw_arm(UNCERTAINTY, seed, i, base)
+        packed.append(params.packed(sc.plant.friction_eps))
     packed = np.array(packed)
     out = {}
     for name in names:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "Draws", "draw", "resolve_uncertainty"]
+__all__ = ["QUANTITIES", "Draws", "draw", "draw_arm", "resolve_uncertainty"]
 
 _PLANT = ("p1", "p2", "p3", "p4", "fv1", "fv2", "fc1", "fc2")
 _GROUPS = {"fv": ("fv1", "fv2"), "fc": ("fc1", "fc2")}
@@ -91,9 +91,13 @@ def _one(rng: np.random.Generator, spec: dict, size: int) -> np.ndarray:
     return np.exp(rng.normal(0.0, spec["sigma"], size))
 
 
-def draw(unc: dict, seed: int, index: int) -> Draws:
-    """The perturbations of sample ``index`` for base ``seed`` (independent of chunking)."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+def draw(unc: dict, seed: int, index: int, attempt: int = 0) -> Draws:
+    """The perturbations of sample ``index`` for base ``seed`` (independent of chunking).
+
+    ``attempt > 0`` gives the redraws used by :func:`draw_arm`.
+    """
+    key = [seed, index] if attempt == 0 else [seed, index, attempt]
+    rng = np.random.default_rng(np.random.SeedSequence(key))
     factors = {p: 1.0 for p in _PLANT}
     amp = om = (1.0, 1.0)
     ph = (0.0, 0.0)
@@ -121,3 +125,26 @@ def draw(unc: dict, seed: int, index: int) -> Draws:
         factors[p] = max(factors[p], 0.0)
     return Draws(factors, amp, om, ph, x0)  # type: ignore[arg-type]
 
+
+
+def draw_arm(unc: dict, seed: int, index: int, base, max_attempts: int = 100):
+    """A physically valid perturbed arm for sample ``index``: ``(params, draws, redraws)``.
+
+    A draw whose inertia matrix would not be positive definite for every ``q2`` (no real
+    arm has it) is redrawn, deterministically, and the number of redraws is returned so
+    that it can be reported: the sampled distribution is the declared one truncated to
+    physical arms.
+    """
+    from ..plants.two_link import TwoLinkParams
+
+    for attempt in range(max_attempts):
+        dr = draw(unc, seed, index, attempt)
+        kw = {k: getattr(base, k) * f for k, f in dr.plant_factors.items()}
+        try:
+            return TwoLinkParams(**kw), dr, attempt
+        except ValueError:
+            continue
+    from .scenario import ScenarioError
+
+    raise ScenarioError(f"uncertainty: sample {index} found no physical arm in {max_attempts} "
+                        "draws; narrow the distributions")
