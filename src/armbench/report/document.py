@@ -121,7 +121,8 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures") -> list[Block]:
         "terms (see Linear-model forensics); an MPC built on it diverges on the nonlinear "
         "plant, so our MPC uses the exact Jacobian and the eq. (6) MPC is reported as a variant.",
         "At the paper's own numerics (ode4 at 0.01 s) runs diverge or give step-dependent "
-        "numbers (see Numerics); ours are at a step where IAE and ITAE have converged.",
+        "numbers (see Numerics); ours come from the step-halving check, and a run whose "
+        "numbers never settled is marked not_converged rather than ok.",
     ]))
     # Table IV
     B.append(Block("h2", "Table IV: the features, measured"))
@@ -153,33 +154,36 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures") -> list[Block]:
                                        if r.status is Status.DIVERGED else "")
             ch = r.convergence.changes
             body.append([n, st_txt, fmt(ch[0] if ch else None, 3), iae,
-                         f"{conv.step:g} s" if conv else "—", iae_c])
+                         f"{conv.step:g} s ({conv.status.value})" if conv else "—", iae_c])
         B.append(Block("table", (["controller", "ode4 at 0.01 s", "change when halved",
-                                  "IAE e1..e4 (0.01 s)", "converged step", "IAE e1..e4 (converged)"],
-                                 body)))
+                                  "IAE e1..e4 (0.01 s)", "main run: step (status)",
+                                  "IAE e1..e4 (main run)"], body)))
         B.append(Block("p", "A run is 'diverged' when a state leaves the bound "
                             f"{sc.integrator.bound:g} or becomes non-finite; 'not_converged' when "
                             "halving the step changes IAE or ITAE by more than the tolerance."))
     # Forensics
     if st.forensics:
         f = st.forensics
+
+        def mat(m, d=4):
+            return "[" + "; ".join(", ".join(fmt(v, d) for v in row) for row in m) + "]"
         B.append(Block("h2", "Linear-model forensics (eq. 6)"))
         B.append(Block("list", [
             f"E as printed: diag({fmt(f['E_printed_diag'][0])}, {fmt(f['E_printed_diag'][1])}); "
             f"1/m11 and 1/m22 at q2 = pi/2: {fmt(f['inv_m11_m22'][0])}, "
-            f"{fmt(f['inv_m11_m22'][1])} (E is the diagonal of M^-1's inverse entries, without "
-            "the coupling).",
-            f"B as printed (velocity rows): {[[fmt(v) for v in r] for r in f['B_printed_velocity_block']]}"
-            f", determinant {fmt(f['B_velocity_det'])} (indefinite); M^-1 at q2 = pi/2: "
-            f"{[[fmt(v) for v in r] for r in f['Minv']]}: B equals M^-1 at no q2.",
-            f"A as printed (velocity columns of the velocity rows): "
-            f"{[[fmt(v, 3) for v in r] for r in f['A_printed_velocity_columns']]}; a one-sided "
-            f"finite difference with perturbation 1e-5 across sign(): "
-            f"{[[fmt(v, 3) for v in r] for r in f['A_fd_1e-5_velocity_columns']]}; the exact "
-            f"Jacobian (no Coulomb slope): "
-            f"{[[fmt(v, 3) for v in r] for r in f['A_jacobian_velocity_columns']]}. "
-            f"fc/1e-5 = {fmt(f['fc_over_eps'][0], 3)}, {fmt(f['fc_over_eps'][1], 3)}: entries of "
-            "this size arise only from differentiating the Coulomb jump.",
+            f"{fmt(f['inv_m11_m22'][1])}: E is the reciprocal of M's diagonal, not M^-1 "
+            "(it drops the coupling).",
+            f"B as printed (velocity rows): {mat(f['B_printed_velocity_block'])}, determinant "
+            f"{fmt(f['B_velocity_det'])} (indefinite); M^-1 at q2 = pi/2: {mat(f['Minv'])}: "
+            "B equals M^-1 at no q2.",
+            f"A as printed (velocity rows and columns): {mat(f['A_printed_velocity_columns'], 3)}; "
+            f"a one-sided finite difference with perturbation 1e-5 across sign(): "
+            f"{mat(f['A_fd_1e-5_velocity_columns'], 3)}; the exact Jacobian (no Coulomb slope): "
+            f"{mat(f['A_jacobian_velocity_columns'], 3)}. fc/1e-5 = "
+            f"{fmt(f['fc_over_eps'][0], 3)}, {fmt(f['fc_over_eps'][1], 3)}: entries of the "
+            "printed size arise only from differentiating the Coulomb jump; our finite "
+            "difference reproduces their order of magnitude, not their values (the paper's "
+            "perturbation scheme is not given).",
         ]))
     # Variants
     if st.variants or st.short or st.undisturbed:
