@@ -119,3 +119,20 @@ def test_ltv_model_at_rest_equals_discretised_jacobian():
     Ad, Bd, Ed, cd = ltv_gain_check([0.2, 0.0, 1.0, 0.0], [0.0, 0.0], arm, 0.01)
     d = discretize(jacobian(arm, (0.2, 0.0, 1.0, 0.0)), 0.01)
     assert np.allclose(Ad, d.A) and np.allclose(Bd, d.B) and np.allclose(cd, 0)
+
+
+def test_failed_qp_holds_last_move_and_is_flagged():
+    class Starved(MPC):
+        """OSQP allowed one iteration: every solve fails."""
+
+        def _solver(self, i):
+            s = super()._solver(i)
+            s.update_settings(max_iter=1, polishing=False, check_termination=1)
+            return s
+
+    mpc = Starved(u_max=(5.0, 5.0))
+    mpc.bind(paper_reference(), paper_disturbance())
+    z = np.array([[1.5, -2.0]])
+    u, zn = mpc.step(0.0, np.array([[0.0, 0.0, 1.0, 0.0]]), np.zeros((1, 4)), z)
+    assert np.array_equal(u, z) and np.array_equal(zn, z)
+    assert mpc.signals(0.0, np.zeros((1, 4)), np.zeros((1, 4)), z)[0, 0] == 1.0
