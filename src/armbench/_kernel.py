@@ -290,7 +290,9 @@ def kernel_for(law_id: int):
         path = folder / f"armbench_loop_{names[law_id]}.py"
         text = _generated_source(names[law_id])
         if not path.exists() or path.read_text() != text:
-            tmp = path.with_suffix(".tmp")
+            import os
+
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")   # processes may race here
             tmp.write_text(text)
             tmp.replace(path)
         import sys
