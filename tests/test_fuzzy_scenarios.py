@@ -1,32 +1,14 @@
 """The fuzzy controller from scenario files: the paper default and a user's .fis files."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 
 from armbench.controllers.fuzzy import dumps_fis, paper_systems, read_fis
 from armbench.controllers.fuzzy.paper import shipped_fis_paths
+from helpers import run_cli, scenario_toml
 
-BASE = """
-name = "fis-test"
-t_final = 1.0
-[integrator]
-method = "rk4"
-step = 0.0005
-[[reference.terms]]
-kind = "paper_reference"
-[[disturbance.terms]]
-kind = "paper_disturbance"
-t_on = 0.3
-t_off = 0.6
-"""
-
-
-def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "armbench", *args], capture_output=True,
-                          text=True, cwd=cwd)
+BASE = scenario_toml("fis-test", 1.0, 0.0005, (0.3, 0.6))
 
 
 def test_shipped_fis_files_are_the_default_systems():
@@ -35,7 +17,7 @@ def test_shipped_fis_files_are_the_default_systems():
 
 
 def test_user_fis_in_a_scenario_equals_the_built_in_design(tmp_path):
-    p = _cli("fis", "export", "--out", str(tmp_path / "fis"))
+    p = run_cli("fis", "export", "--out", str(tmp_path / "fis"))
     assert p.returncode == 0, p.stderr
     sc = tmp_path / "s.toml"
     sc.write_text(BASE + """
@@ -47,7 +29,7 @@ name = "user"
 type = "fuzzy"
 fis = ["fis/K1_scheduler.fis", "fis/K3_scheduler.fis"]
 """)
-    p = _cli("run", str(sc), "--out", str(tmp_path / "out"))
+    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
     assert p.returncode == 0, p.stderr
     doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
     a, b = doc["controllers"]["builtin"], doc["controllers"]["user"]
@@ -62,15 +44,15 @@ fis = ["fis/K1_scheduler.fis", "fis/K3_scheduler.fis"]
 def test_missing_fis_file_is_a_one_line_error(tmp_path):
     sc = tmp_path / "s.toml"
     sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\nfis = "nope.fis"\n')
-    p = _cli("run", str(sc), "--out", str(tmp_path / "out"))
+    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
     assert p.returncode == 2 and "controllers[0].fis" in p.stderr and "not found" in p.stderr
 
 
-def test_rule_activation_cli():
-    p = _cli("fis", "rules", "0.3", "10")
+def test_rule_activationrun_cli():
+    p = run_cli("fis", "rules", "0.3", "10")
     assert p.returncode == 0
     assert "IF q1 is M AND q1dot is M THEN K1 is M" in p.stdout and "K1 =" in p.stdout
-    p = _cli("fis", "rules", "--system", "K3", "--", "-0.2", "5")
+    p = run_cli("fis", "rules", "--system", "K3", "--", "-0.2", "5")
     assert p.returncode == 0 and "K3 =" in p.stdout
-    p = _cli("fis", "rules", "0.3")
+    p = run_cli("fis", "rules", "0.3")
     assert p.returncode == 2 and "takes 2 values" in p.stderr

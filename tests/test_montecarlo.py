@@ -15,20 +15,9 @@ import pytest
 from armbench.studies.mc_summary import summarize
 from armbench.studies.montecarlo import plan, run_chunk, run_montecarlo, sample_inputs
 from armbench.studies.scenario import Scenario, ScenarioError, load_scenario
+from helpers import scenario_toml
 
-MC = """
-name = "mc-test"
-t_final = 2.0
-[integrator]
-method = "rk4"
-step = 0.001
-[[reference.terms]]
-kind = "paper_reference"
-[[disturbance.terms]]
-kind = "paper_disturbance"
-t_on = 0.5
-t_off = 1.5
-[uncertainty]
+MC = scenario_toml("mc-test", 2.0, 0.001, (0.5, 1.5), """[uncertainty]
 p1 = { dist = "uniform", rel = 0.2 }
 p4 = { dist = "uniform", rel = 0.1 }
 fv = { dist = "normal", rel = 0.1 }
@@ -43,7 +32,7 @@ type = "pid"
 [[controllers]]
 name = "fuzzy"
 type = "fuzzy"
-"""
+""")
 
 
 @pytest.fixture(scope="module")

@@ -4,27 +4,13 @@ import csv
 import json
 import math
 import re
-import subprocess
-import sys
 
 import matplotlib.image as mpimg
 import pytest
 
-SHORT = """
-name = "paper-short"
-t_final = 3.0
-[integrator]
-method = "rk4"
-step = 0.001
-record_dt = 0.002
-[[reference.terms]]
-kind = "paper_reference"
-[[disturbance.terms]]
-kind = "paper_disturbance"
-t_on = 1.0
-t_off = 2.0
-amplitude = [20.0, 20.0]
-[[controllers]]
+from helpers import run_cli, scenario_toml
+
+SHORT = scenario_toml("paper-short", 3.0, 0.001, (1.0, 2.0), """[[controllers]]
 name = "fuzzy"
 type = "fuzzy"
 [[controllers]]
@@ -33,11 +19,9 @@ type = "pid"
 [[controllers]]
 name = "mpc"
 type = "mpc"
-"""
-
-
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "armbench", *args], capture_output=True, text=True)
+""",
+                      integrator="record_dt = 0.002\n",
+                      disturbance="amplitude = [20.0, 20.0]\n")
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +30,7 @@ def study(tmp_path_factory):
     sc = d / "short.toml"
     sc.write_text(SHORT)
     out = d / "out"
-    p = _cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "2")
+    p = run_cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "2")
     assert p.returncode == 0, p.stderr
     return sc, out, p
 
@@ -101,7 +85,7 @@ def test_report_is_self_contained(study):
 def test_rerun_replaces_the_folder(study, tmp_path):
     sc, out, _ = study
     (out / "stale.txt").write_text("old")
-    p = _cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "0",
+    p = run_cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "0",
              "--no-figures")
     assert p.returncode == 0, p.stderr
     assert not (out / "stale.txt").exists()
@@ -110,11 +94,11 @@ def test_rerun_replaces_the_folder(study, tmp_path):
 
 
 def test_bad_input(tmp_path):
-    p = _cli("paper", "--frobnicate")
+    p = run_cli("paper", "--frobnicate")
     assert p.returncode == 2 and "Traceback" not in p.stderr
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    p = _cli("paper", "--out", str(blocker / "sub"))
+    p = run_cli("paper", "--out", str(blocker / "sub"))
     assert p.returncode == 2 and "not a folder" in p.stderr
     assert p.stderr.strip().count("\n") == 0
 

@@ -1,34 +1,14 @@
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from armbench import Scenario, ScenarioError, builtin_scenario, load_scenario
 from armbench.cli import main
+from helpers import run_cli, scenario_toml
 
-MINI = """
-name = "mini"
-t_final = 1.0
-[integrator]
-method = "rk4"
-step = 0.001
-[[reference.terms]]
-kind = "paper_reference"
-[[disturbance.terms]]
-kind = "paper_disturbance"
-t_on = 0.5
-t_off = 0.8
-[[controllers]]
-name = "pid"
-type = "pid"
-"""
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "armbench", *args], capture_output=True,
-                          text=True, cwd=cwd)
+MINI = scenario_toml("mini", 1.0, 0.001, (0.5, 0.8),
+                     '[[controllers]]\nname = "pid"\ntype = "pid"\n')
 
 
 def test_builtin_round_trip_and_hash():
