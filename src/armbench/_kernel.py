@@ -25,7 +25,7 @@ from numba import njit
 
 from ._laws import call_law
 from .plants.two_link import xdot_kernel
-from .signals.program import signal_kernel
+from .signals.program import signal_eval
 
 CONTINUOUS, SAMPLED, DISCRETE = 0, 1, 2
 OK, DIVERGED = 0, 1
@@ -37,26 +37,30 @@ N_METRICS = 26
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _accumulate(m, t, w, e, u, up, first):
+def _accumulate(m, b, t, w, e, u0, u1, up, first):
+    """Add one step to the running metrics of arm ``b`` (row ``m[b]``)."""
     for i in range(4):
         a = abs(e[i])
-        m[M_IAE + i] += w * a
-        m[M_ITAE + i] += w * t * a
-        m[M_ISE + i] += w * a * a
-        m[M_ITSE + i] += w * t * a * a
-        if a > m[M_PEAK_E + i]:
-            m[M_PEAK_E + i] = a
-    for j in range(2):
-        m[M_EFFORT + j] += w * u[j] * u[j]
-        if abs(u[j]) > m[M_PEAK_U + j]:
-            m[M_PEAK_U + j] = abs(u[j])
-        if not first:
-            m[M_TV_U + j] += abs(u[j] - up[j])
+        m[b, M_IAE + i] += w * a
+        m[b, M_ITAE + i] += w * t * a
+        m[b, M_ISE + i] += w * a * a
+        m[b, M_ITSE + i] += w * t * a * a
+        if a > m[b, M_PEAK_E + i]:
+            m[b, M_PEAK_E + i] = a
+    m[b, M_EFFORT] += w * u0 * u0
+    m[b, M_EFFORT + 1] += w * u1 * u1
+    if abs(u0) > m[b, M_PEAK_U]:
+        m[b, M_PEAK_U] = abs(u0)
+    if abs(u1) > m[b, M_PEAK_U + 1]:
+        m[b, M_PEAK_U + 1] = abs(u1)
+    if not first:
+        m[b, M_TV_U] += abs(u0 - up[b, 0])
+        m[b, M_TV_U + 1] += abs(u1 - up[b, 1])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _ref_state(ref, t, out, v, dv):
-    signal_kernel(ref, t, v, dv)
+    signal_eval(ref, t, v, dv, True)
     out[0] = v[0]
     out[1] = dv[0]
     out[2] = v[1]
@@ -110,28 +114,39 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
     ddt = np.empty(2)
     u = np.empty(2)
     ua = np.empty(2)
-    upa = np.empty(2)
     zo = np.empty(max(nz, 1))
     sg = np.empty(max(nsig, 1))
     e = np.empty(4)
     xdot = np.empty(4)
     pb = np.empty(p.shape[1])
-    mrow = np.empty(N_METRICS)
     dist0 = dist[0]
     distb = dist0
+    # signals at the end of a step are those at the start of the next one
+    dend = np.empty((nb, 2))
+    _ref_state(ref, t0, xd2, v, dv)
+    if shared_d:
+        signal_eval(dist0, t0, dd2, dv, False)
+    else:
+        for b in range(nb):
+            signal_eval(dist[b], t0, dd0, dv, False)
+            dend[b, 0] = dd0[0]
+            dend[b, 1] = dd0[1]
     ir = 0
     for k in range(n_steps + 1):
         t = t0 + k * h
+        tn = t0 + (k + 1) * h
         last = k == n_steps
-        _ref_state(ref, t, xd0, v, dv)
+        for i in range(4):
+            xd0[i] = xd2[i]
         if not last:
             _ref_state(ref, t + 0.5 * h, xd1, v, dv)
-            _ref_state(ref, t + h, xd2, v, dv)
+            _ref_state(ref, tn, xd2, v, dv)
         if shared_d:
-            signal_kernel(dist0, t, dd0, dv)
+            dd0[0] = dd2[0]
+            dd0[1] = dd2[1]
             if not last:
-                signal_kernel(dist0, t + 0.5 * h, dd1, dv)
-                signal_kernel(dist0, t + h, dd2, dv)
+                signal_eval(dist0, t + 0.5 * h, dd1, dv, False)
+                signal_eval(dist0, tn, dd2, dv, False)
         rec = (k % rec_every == 0) or last
         if rec:
             t_rec[ir] = t
@@ -150,10 +165,13 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
                 za[c] = y[b, 4 + c]
             if not shared_d:
                 distb = dist[b]
-                signal_kernel(distb, t, dd0, dv)
+                dd0[0] = dend[b, 0]
+                dd0[1] = dend[b, 1]
                 if not last:
-                    signal_kernel(distb, t + 0.5 * h, dd1, dv)
-                    signal_kernel(distb, t + h, dd2, dv)
+                    signal_eval(distb, t + 0.5 * h, dd1, dv, False)
+                    signal_eval(distb, tn, dd2, dv, False)
+                    dend[b, 0] = dd2[0]
+                    dend[b, 1] = dd2[1]
             # output at the major step t
             if mode == CONTINUOUS or sample:
                 call_law(law_id, t, xa, xd0, dd0, za, cp, ref, distb,
@@ -180,13 +198,7 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
                 continue
             for i in range(4):
                 e[i] = xa[i] - xd0[i]
-            for c in range(N_METRICS):
-                mrow[c] = metrics[b, c]
-            upa[0] = up[b, 0]
-            upa[1] = up[b, 1]
-            _accumulate(mrow, t, w, e, ua, upa, k == 0)
-            for c in range(N_METRICS):
-                metrics[b, c] = mrow[c]
+            _accumulate(metrics, b, t, w, e, ua[0], ua[1], up, k == 0)
             up[b, 0] = ua[0]
             up[b, 1] = ua[1]
             if rec:
@@ -220,7 +232,8 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
                 if mode == CONTINUOUS:
                     for c in range(nz):
                         zs[c] = za[c] + frac * h * ks[s, 4 + c]
-                    call_law(law_id, t + frac * h, xs, xdt, ddt, zs, cp, ref, distb, u, zo, sg)
+                    call_law(law_id, t + 0.5 * h if s < 2 else tn, xs, xdt, ddt, zs, cp, ref,
+                             distb, u, zo, sg)
                     for c in range(nz):
                         ks[s + 1, 4 + c] = zo[c]
                     xdot_kernel(xs, u[0], u[1], ddt[0], ddt[1], pb, xdot)
@@ -262,9 +275,13 @@ def _generated_source(law_name: str) -> str:
             "import math\n\nimport numpy as np\nfrom numba import njit\n\n"
             "from armbench._kernel import *  # noqa: F403\n"
             "from armbench._kernel import _accumulate, _ref_state  # noqa: F401\n"
-            "from armbench.plants.two_link import xdot_kernel  # noqa: F401\n"
-            "from armbench.signals.program import signal_kernel  # noqa: F401\n"
-            f"from armbench._laws import {law_name} as _LAW  # noqa: F401\n\n\n"
+            "from armbench.plants import two_link\n"
+            "from armbench.signals.program import signal_eval  # noqa: F401\n"
+            "from armbench import _laws\n\n"
+            "# the plant and the law inlined into the loop (no call, no reference counting)\n"
+            "xdot_kernel = two_link.xdot_kernel\n"
+            f"_LAW = _laws.{law_name}\n\n\n"
+
             '@njit(cache=True, error_model="numpy")\n' + src)
 
 

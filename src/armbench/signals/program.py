@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["CONST", "PULSE", "QUINTIC", "SINE", "WIDTH", "evaluate", "signal_kernel"]
+__all__ = ["CONST", "PULSE", "QUINTIC", "SINE", "WIDTH", "evaluate", "signal_eval", "signal_kernel"]
 
 CONST, SINE, QUINTIC, PULSE = 0, 1, 2, 3
 WIDTH = 9
@@ -32,6 +32,12 @@ KIND, CHANNEL, A, B, C, D, T_ON, T_OFF, GAIN = range(WIDTH)
 @njit(cache=True, error_model="numpy")
 def signal_kernel(prog, t, val, der):
     """Evaluate a program at time ``t``: values into ``val[0:2]``, derivatives into ``der[0:2]``."""
+    signal_eval(prog, t, val, der, True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def signal_eval(prog, t, val, der, deriv):
+    """:func:`signal_kernel`; ``deriv`` false skips the derivatives (``der`` is then zero)."""
     val[0] = 0.0
     val[1] = 0.0
     der[0] = 0.0
@@ -51,7 +57,8 @@ def signal_kernel(prog, t, val, der):
         elif kind == 1:
             arg = b * t + c
             val[ch] += g * (a * math.sin(arg) + d)
-            der[ch] += g * a * b * math.cos(arg)
+            if deriv:
+                der[ch] += g * a * b * math.cos(arg)
         elif kind == 2:
             s = (t - c) / d
             if s <= 0.0:
@@ -62,7 +69,8 @@ def signal_kernel(prog, t, val, der):
                 delta = b - a
                 s3 = s * s * s
                 val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
-                der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
+                if deriv:
+                    der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
         elif kind == 3:
             if c <= t < c + b:
                 val[ch] += g * a / b
