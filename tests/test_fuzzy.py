@@ -15,9 +15,11 @@ from armbench.controllers.fuzzy import (
     TABLE_I,
     TABLE_II,
     FuzzyDesign,
+    FuzzyGainScheduler,
     Rule,
     Variable,
     dumps_fis,
+    even_triangles,
     loads_fis,
     paper_systems,
     read_fis,
@@ -326,3 +328,45 @@ def test_activation_report():
     assert all(r["strength"] > 0 for r in rows)
     alpha = k1.activations([[0.3, 10.0]])[0]
     assert sorted(alpha[alpha > 0], reverse=True) == [r["strength"] for r in rows]
+
+
+# ------------------------------------------------------------------ lookup-table inference
+def test_table_matches_exact_inference_at_nodes_and_converges_quadratically():
+    from armbench.controllers.fuzzy.table import build_table
+
+    k1, k3 = paper_systems()
+    for fis in (k1, k3):
+        errs = []
+        for pts in (65, 129, 257):
+            t = build_table(fis, pts)
+            (lo1, hi1), (lo2, hi2) = fis.inputs[0].range, fis.inputs[1].range
+            g = np.column_stack([np.repeat(np.linspace(lo1, hi1, pts)[::16], 2),
+                                 np.tile(np.linspace(lo2, hi2, pts)[[3, 40]], pts // 16 + 1)])
+            np.testing.assert_allclose(t.evaluate(g), fis.evaluate(g)[:, 0], rtol=0, atol=1e-9)
+            errs.append(t.max_error)
+        # the diagonal split follows the creases of min-AND rules: error ~ h^2
+        assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
+
+
+def test_table_controller_close_to_exact_in_closed_loop():
+    from armbench import RK4, simulate
+
+    kw = dict(t_final=6.0, integrator=RK4(1.25e-4, check=False), record_dt=0.1)
+    ex = simulate(None, FuzzyGainScheduler(), **kw)
+    tb = simulate(None, FuzzyGainScheduler(inference="table"), **kw)
+    a = np.r_[ex.metrics["IAE"], ex.metrics["ITAE"]]
+    b = np.r_[tb.metrics["IAE"], tb.metrics["ITAE"]]
+    assert np.max(np.abs(a - b) / a) < 1e-3
+    g = FuzzyGainScheduler(inference="table").gains([[0.1, 2.0, 0.3, -5.0]])
+    np.testing.assert_allclose(g, FuzzyGainScheduler().gains([[0.1, 2.0, 0.3, -5.0]]), rtol=1e-3)
+
+
+def test_table_needs_two_input_systems():
+    with pytest.raises(ValueError, match="inference"):
+        FuzzyGainScheduler(inference="lut")
+    four = FIS("four", tuple(Variable(f"x{i}", (-1, 1), even_triangles(-1, 1)) for i in range(4)),
+               (Variable("K1", (0, 1), even_triangles(0, 1)), Variable("K3", (0, 1),
+                                                                      even_triangles(0, 1))),
+               (Rule((1, 1, 1, 1), (1, 1)),))
+    with pytest.raises(ValueError, match="two systems"):
+        FuzzyGainScheduler((four,), inference="table")

@@ -56,3 +56,16 @@ def test_rule_activationrun_cli():
     assert p.returncode == 0 and "K3 =" in p.stdout
     p = run_cli("fis", "rules", "0.3")
     assert p.returncode == 2 and "takes 2 values" in p.stderr
+
+
+def test_table_inference_from_a_scenario(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\ninference = "lut"\n')
+    p = run_cli("run", str(sc), "--out", str(tmp_path / "bad"))
+    assert p.returncode == 2 and "controllers[0].inference" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "bad").exists()
+    sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\ninference = "table"\n'
+                  'table_points = 257\n')
+    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
+    assert p.returncode == 0, p.stderr
+    assert 'inference = "table"' in (tmp_path / "out" / "scenario.toml").read_text()

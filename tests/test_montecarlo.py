@@ -56,7 +56,10 @@ def test_draws_paired_and_independent_of_chunking(scen, reference):
     assert np.array_equal(a[0][5:9], b[0])
     assert np.array_equal(a[2][5:9], b[2])
     assert np.array_equal(a[1][6].program, b[1][1].program)
-    other = run_chunk(sc.to_dict(), 7, 5, 9, {"pid": 0.001, "fuzzy": 0.001})
+    pl = plan(sc, 12, 7, chunk_size=4)
+    assert pl.steps == {"pid": 0.001, "fuzzy": 0.001}
+    assert pl.check_steps == {"pid": 0.002, "fuzzy": 0.002}
+    other = run_chunk(pl.scenario, 7, 5, 9, pl.steps, pl.check_steps, pl.rtol, pl.atol)
     ref = reference.set_index(["controller", "sample"]).sort_index()
     got = other.set_index(["controller", "sample"]).sort_index()
     pd.testing.assert_frame_equal(got, ref.loc[got.index], check_like=True)
@@ -65,6 +68,18 @@ def test_draws_paired_and_independent_of_chunking(scen, reference):
         piv = reference.pivot(index="sample", columns="controller", values=c)
         assert np.array_equal(piv["pid"], piv["fuzzy"])
     assert reference["factor_p1"].nunique() == 12
+
+
+def test_every_sample_is_step_checked(scen, reference):
+    """Each sample is rerun at twice the step; its status says whether IAE/ITAE settled."""
+    pl = plan(load_scenario(scen), 12, 7, chunk_size=4)
+    assert pl.fuzzy_inference == "table" and "fuzzy" in pl.table_check
+    assert pl.table_check["fuzzy"]["nominal_max_relative_deviation"] < 1e-3
+    ok = reference[reference["status"] != "diverged"]
+    assert np.all(np.isfinite(ok["step_change"]))
+    conv = ok["step_change"] <= pl.rtol
+    assert ((ok["status"] == "ok") == conv).all()
+    assert set(reference["status"]) <= {"ok", "not_converged", "diverged"}
 
 
 def test_summary_reports_divergence_and_pairs(reference):

@@ -258,8 +258,13 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
 # ------------------------------------------------------------------ one loop per law
 # The loop above is the single source.  For speed each built-in law gets its own
 # compiled copy in which the law is called directly: a call that could reach every law
-# makes numba reference-count the array arguments at every step (about 0.7 us).  The
-# copies are written as modules into the cache folder, so numba can cache them.
+# makes numba reference-count the array arguments at every step.  The copies are
+# written as modules into the cache folder, so numba can cache them.  The plant and
+# the laws that allocate nothing are compiled without reference counting
+# (``_nrt=False``): each increment or decrement is an atomic operation, and with the
+# branches of a law numba's pruning leaves them in; they cost more than a PID step.
+# (Compiling the loop itself that way, on buffers passed in, is slower: arguments may
+# alias, so the compiler reloads them.)
 
 _GENERATED: dict[int, object] = {}
 run_batch = njit(cache=True, error_model="numpy")(run_batch_template)
@@ -297,7 +302,7 @@ def kernel_for(law_id: int):
     from . import _laws
 
     names = {_laws.HOLD: "hold_law", _laws.PID: "pid_law", _laws.FUZZY: "fuzzy_law",
-             _laws.MPC: "mpc_law"}
+             _laws.MPC: "mpc_law", _laws.FUZZY_TABLE: "fuzzy_table_law"}
     fn = run_batch
     try:
         folder = Path(numba.config.CACHE_DIR or "") / "generated"

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 from numba import njit
 
-from .controllers.fuzzy.law import fuzzy_law
+from .controllers.fuzzy.law import fuzzy_law, fuzzy_table_law
 from .controllers.mpc_law import mpc_law
 from .controllers.pid import pid_law
 
-HOLD, PID, FUZZY, MPC = 0, 1, 2, 3
+HOLD, PID, FUZZY, MPC, FUZZY_TABLE = 0, 1, 2, 3, 4
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig):
     """Zero-order hold of ``u = z[0:2]``: lets Python controllers use the compiled loop."""
     u[0] = z[0]
@@ -33,6 +33,8 @@ def call_law(law_id, t, x, xd, d, z, params, ref, dist, u, zout, sig):
         fuzzy_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
     elif law_id == MPC:
         mpc_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
+    elif law_id == FUZZY_TABLE:
+        fuzzy_table_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
     else:
         hold_law(t, x, xd, d, z, params, ref, dist, u, zout, sig)
 

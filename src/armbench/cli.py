@@ -209,8 +209,11 @@ def montecarlo(
     workers: Annotated[int | None, typer.Option(
         help="Start a local Dask cluster with this many worker processes.", min=1)] = None,
     fresh: Annotated[bool, typer.Option(help="Ignore chunks of an earlier run.")] = False,
+    fuzzy_inference: Annotated[str, typer.Option(
+        help="Fuzzy controllers' inference: 'table' (tabulated, checked against the exact "
+             "inference on the nominal arm) or 'exact'.")] = "table",
 ) -> None:
-    """Paired Monte-Carlo robustness study over the scenario's [uncertainty] table."""
+    """Paired Monte-Carlo robustness study over the scenario's \\[uncertainty] table."""
     import json
 
     from .studies.mc_summary import summarize, summary_markdown, write_plots
@@ -229,7 +232,30 @@ def montecarlo(
     if step is not None and not step > 0:
         raise UserError(f"--step: must be > 0 s, got {step}")
     _check_writable(out_dir)
-    pl = plan(sc, samples, seed, chunk_size, step)
+    started = None
+    if workers and scheduler is None:
+        # the cluster starts, and its workers load the kernels, while the plan runs
+        from concurrent.futures import ThreadPoolExecutor
+
+        from .studies.montecarlo import _with_inference, start_local_cluster
+
+        try:
+            warm = _with_inference(sc, fuzzy_inference).to_dict()
+        except ValueError:
+            warm = None
+        pool = ThreadPoolExecutor(1)
+        started = pool.submit(start_local_cluster, workers, warm)
+        pool.shutdown(wait=False)
+    try:
+        pl = plan(sc, samples, seed, chunk_size, step, fuzzy_inference)
+    except BaseException:
+        if started is not None:
+            cl, client = started.result()
+            client.close()
+            cl.close()
+        raise
+    for n in pl.notes:
+        out.print(n, markup=False)
     with _progress() as prog:
         task = prog.add_task("monte carlo chunks", total=pl.n_chunks)
 
@@ -237,7 +263,8 @@ def montecarlo(
             prog.update(task, completed=done)
 
         df = run_montecarlo(pl, out_dir, scheduler=scheduler, workers=workers, resume=not fresh,
-                            on_chunk=tick)
+                            on_chunk=tick,
+                            cluster=None if started is None else started.result())
     df.to_parquet(out_dir / "samples.parquet", index=False)
     s = summarize(df, seed)
     s["plan"] = pl.to_dict()

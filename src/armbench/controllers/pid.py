@@ -45,7 +45,7 @@ class PIDGains:
 PAPER_GAINS = (PIDGains(86.40, 518.48, 2.54, 119.91002), PIDGains(13.0, 0.0, 9.0, 9.0))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def pid_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
     """``z = [I1, f1, I2, f2]``; ``p = [kp, ki, kd, n] * 2 + [umax1, umax2]``."""
     for j in range(2):

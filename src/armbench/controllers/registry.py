@@ -58,7 +58,7 @@ def _resolve_fuzzy(key: str, d: dict, base_dir: Path | None) -> dict:
     from .fuzzy.paper import DEFAULT_DESIGN
 
     _no_unknown(key, d, ["q_range", "qdot_range", "k1_range", "k3_range", "fis", "schedule_on",
-                         "sample_time", "mode", "n_points"])
+                         "sample_time", "mode", "n_points", "inference", "table_points"])
     out: dict[str, Any] = {}
     if "fis" in d:
         files = d["fis"]
@@ -102,6 +102,14 @@ def _resolve_fuzzy(key: str, d: dict, base_dir: Path | None) -> dict:
         raise ScenarioError(f"{key}.n_points: must be an integer >= 3, got {n!r}")
     out["n_points"] = n
     out["sample_time"] = _number(f"{key}.sample_time", d.get("sample_time", 0.0), lo=0.0)
+    inference = d.get("inference", "exact")
+    if inference not in ("exact", "table"):
+        raise ScenarioError(f"{key}.inference: must be 'exact' or 'table', got {inference!r}")
+    out["inference"] = inference
+    tp = d.get("table_points", 513)
+    if isinstance(tp, bool) or not isinstance(tp, int) or not 3 <= tp <= 4097:
+        raise ScenarioError(f"{key}.table_points: must be an integer in [3, 4097], got {tp!r}")
+    out["table_points"] = tp
     return out
 
 
@@ -109,12 +117,21 @@ def _build_fuzzy(name: str, s: dict):
     from .fuzzy import FuzzyDesign, FuzzyGainScheduler, read_fis
 
     opts = {"mode": s["mode"], "n_points": s["n_points"]}
-    if "fis" in s:
-        systems = tuple(read_fis(p, **opts) for p in s["fis"])
-        return FuzzyGainScheduler(systems, s["schedule_on"], s["sample_time"], name=name)
-    design = FuzzyDesign(*(tuple(s[k]) for k in ("q_range", "qdot_range", "k1_range", "k3_range")))
-    return FuzzyGainScheduler.from_design(design, schedule_on=s["schedule_on"],
-                                          sample_time=s["sample_time"], name=name, **opts)
+    inf = {"inference": s.get("inference", "exact"), "table_points": s.get("table_points", 513)}
+    try:
+        if "fis" in s:
+            systems = tuple(read_fis(p, **opts) for p in s["fis"])
+            return FuzzyGainScheduler(systems, s["schedule_on"], s["sample_time"], name=name,
+                                      **inf)
+        design = FuzzyDesign(*(tuple(s[k]) for k in ("q_range", "qdot_range", "k1_range",
+                                                     "k3_range")))
+        return FuzzyGainScheduler.from_design(design, schedule_on=s["schedule_on"],
+                                              sample_time=s["sample_time"], name=name,
+                                              **opts, **inf)
+    except ValueError as e:
+        from ..studies.scenario import ScenarioError
+
+        raise ScenarioError(f"controllers.{name}: {e}") from None
 
 
 TYPES["fuzzy"] = ControllerType(_resolve_fuzzy, _build_fuzzy)

@@ -75,7 +75,7 @@ def _sgn(v: float, eps: float) -> float:
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def xdot_kernel(x, u0, u1, d0, d1, p, out):
     """State derivative of one arm, written into ``out[0:4]`` (eq. 1 solved for qddot).
 

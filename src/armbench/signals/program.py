@@ -29,7 +29,7 @@ WIDTH = 9
 KIND, CHANNEL, A, B, C, D, T_ON, T_OFF, GAIN = range(WIDTH)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def signal_kernel(prog, t, val, der):
     """Evaluate a program at time ``t``: values into ``val[0:2]``, derivatives into ``der[0:2]``."""
     signal_eval(prog, t, val, der, True)

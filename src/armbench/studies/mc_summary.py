@@ -36,7 +36,11 @@ def summarize(df, seed: int = 0) -> dict:
         d = df[df["controller"] == c]
         ok = d[d["status"] != "diverged"]
         rec = {"n": int(len(d)), "diverged": int((d["status"] == "diverged").sum()),
-               "metrics": {}}
+               "not_converged": int((d["status"] == "not_converged").sum()), "metrics": {}}
+        if "step_change" in d:
+            ch = ok["step_change"].to_numpy(dtype=float)
+            rec["step"] = float(d["step"].iloc[0])
+            rec["step_change_max"] = float(np.max(ch)) if ch.size else None
         for m in METRICS:
             x = ok[m].to_numpy(dtype=float)
             if x.size == 0:
@@ -79,10 +83,45 @@ def summarize(df, seed: int = 0) -> dict:
     return out
 
 
+def _numerics_lines(s: dict) -> list[str]:
+    """Steps, the per-sample step check and the fuzzy inference used, in words."""
+    pl = s.get("plan") or {}
+    out = ["## Numerics", ""]
+    rtol = pl.get("rtol")
+    for c, r in s["controllers"].items():
+        if "step" not in r:
+            continue
+        chk = (pl.get("check_steps") or {}).get(c)
+        mx = r.get("step_change_max")
+        out.append(f"- {c}: RK4 at {r['step']:g} s, each sample checked against "
+                   f"{chk:g} s: {r['n'] - r['diverged'] - r['not_converged']} ok, "
+                   f"{r['not_converged']} not converged (IAE/ITAE changed by more than "
+                   f"{rtol:g}), {r['diverged']} diverged; largest change "
+                   f"{'—' if mx is None else f'{mx:.2g}'}.")
+    inf = pl.get("fuzzy_inference")
+    if inf == "table":
+        for c, tc in (pl.get("table_check") or {}).items():
+            errs = ", ".join(f"{k} {v['max_abs_error']:.3g} ({v['relative_to_range']:.2%} of its "
+                             f"range, {v['points'][0]} x {v['points'][1]} points)"
+                             for k, v in (tc.get("tables") or {}).items())
+            out.append(f"- {c}: fuzzy inference by lookup table (largest deviation from the "
+                       f"exact inference: {errs}); on the nominal arm it moves IAE and ITAE by "
+                       f"at most {tc['nominal_max_relative_deviation']:.2g} (relative) from "
+                       f"the exact inference.  `--fuzzy-inference exact` runs the exact "
+                       f"inference on every sample.")
+    elif inf:
+        out.append(f"- fuzzy inference: {inf}.")
+    for n in pl.get("notes") or []:
+        out.append(f"- {n}")
+    return out + [""]
+
+
 def summary_markdown(s: dict) -> str:
     lines = [f"# Monte-Carlo summary ({s['n_samples']} paired samples)", "", s["verdict"], "",
              f"Samples redrawn because the draw was not a physical arm (inertia matrix not "
-             f"positive definite): {s.get('redrawn_samples', 0)}.", "",
+             f"positive definite): {s.get('redrawn_samples', 0)}.", ""]
+    lines += _numerics_lines(s)
+    lines += [
              "## Per controller (non-diverged samples)", "",
              "| controller | diverged | metric | mean | 95 % CI | median | q05 | q95 |",
              "|---|---|---|---|---|---|---|---|"]

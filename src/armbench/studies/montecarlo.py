@@ -8,9 +8,18 @@ written atomically to ``DIR/chunks/`` so an interrupted run (Ctrl-C, a lost work
 resumes from the chunks on disk without losing or repeating a sample.  The same
 chunk function runs in-process or on Dask workers, so both give identical numbers.
 
-Integration: each controller runs at a fixed step, by default the step at which the
-nominal arm converged (the scenario's integrator), or ``step`` if given.  Convergence
-is established on the nominal arm only; every sample still reports divergence.
+Integration: each controller runs at a fixed step ``h``: by default the step at which
+the nominal arm converged under the scenario's step halving (where the nominal run
+does not converge, the coarsest step at which it stayed bounded), or ``step`` if
+given.  Every sample is checked as the nominal run was: it is run again at ``2 h``
+and reported ``not_converged`` when IAE or ITAE changed by more than ``rtol``
+(``step_change`` holds the change), ``diverged`` when it left the bound.
+
+Fuzzy controllers run with tabulated inference by default (``fuzzy_inference =
+"table"``, :mod:`armbench.controllers.fuzzy.table`), about 100 times faster than the
+exact Mamdani inference; the plan measures, on the nominal arm at the Monte-Carlo step,
+how far the table moves IAE and ITAE from the exact inference, and the summary reports
+it.  ``fuzzy_inference = "exact"`` runs the exact inference on every sample.
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from ..simulate import simulate, simulate_batch
 from .scenario import Scenario, ScenarioError
 from .uncertainty import draw_arm
 
-__all__ = ["MonteCarloPlan", "plan", "run_chunk", "run_montecarlo"]
+__all__ = ["MonteCarloPlan", "plan", "run_chunk", "run_montecarlo", "start_local_cluster"]
 
 METRIC_COLS = [f"{m}_e{i + 1}" for m in ("IAE", "ITAE", "ISE", "ITSE") for i in range(4)] + \
     ["peak_u1", "peak_u2", "effort_u1", "effort_u2"]
@@ -48,11 +57,19 @@ class MonteCarloPlan:
     seed: int
     chunk_size: int
     steps: dict[str, float]
+    check_steps: dict[str, float]
+    rtol: float = 1e-3
+    atol: float = 1e-6
+    fuzzy_inference: str = "table"
+    table_check: dict | None = None
+    notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         return {"armbench_version": __version__, "scenario_hash": self.scenario_hash,
                 "samples": self.samples, "seed": self.seed, "chunk_size": self.chunk_size,
-                "steps": self.steps}
+                "steps": self.steps, "check_steps": self.check_steps, "rtol": self.rtol,
+                "atol": self.atol, "fuzzy_inference": self.fuzzy_inference,
+                "table_check": self.table_check, "notes": list(self.notes)}
 
     @property
     def n_chunks(self) -> int:
@@ -62,33 +79,85 @@ class MonteCarloPlan:
         return k * self.chunk_size, min(self.samples, (k + 1) * self.chunk_size)
 
 
+def _with_inference(sc: Scenario, inference: str | None) -> Scenario:
+    """``sc`` with every fuzzy controller set to ``inference`` (``None``: unchanged)."""
+    if inference is None:
+        return sc
+    d = sc.to_dict()
+    for c in d["controllers"]:
+        if c.get("type") == "fuzzy":
+            c["inference"] = inference
+    return Scenario.from_dict(d)
+
+
+def _divides(t_final: float, h: float) -> bool:
+    n = round(t_final / h)
+    return n >= 1 and abs(n * h - t_final) <= 1e-9 * t_final
+
+
 def plan(sc: Scenario, samples: int, seed: int, chunk_size: int = 50,
-         step: float | None = None) -> MonteCarloPlan:
+         step: float | None = None, fuzzy_inference: str | None = "table") -> MonteCarloPlan:
     """Validate the settings and fix each controller's step (a nominal run if needed)."""
     if not (isinstance(samples, int) and samples >= 1):
         raise ScenarioError(f"--samples: must be an integer >= 1, got {samples!r}")
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ScenarioError(f"--chunk-size: must be an integer >= 1, got {chunk_size!r}")
+    if fuzzy_inference not in (None, "table", "exact"):
+        raise ScenarioError(f"--fuzzy-inference: must be 'table' or 'exact', "
+                            f"got {fuzzy_inference!r}")
     if not sc.uncertainty:
         raise ScenarioError("uncertainty: the scenario declares no [uncertainty] table; "
                             "nothing to sample")
-    steps = {}
+    sc = _with_inference(sc, fuzzy_inference)
+    integ = sc.integrator.build()
+    steps, checks, notes = {}, {}, []
+    table_check: dict = {}
     for c in sc.controllers:
+        ctrl = c.build()
         if step is not None:
             h = float(step)
         elif sc.integrator.method == "rk4":
             h = sc.integrator.step
         else:
-            r = simulate(sc.plant.build(), c.build(), sc.reference.build(),
-                         sc.disturbance.build(), sc.t_final, x0=sc.x0,
-                         integrator=sc.integrator.build(), record_dt=0.1)
+            r = simulate(sc.plant.build(), ctrl, sc.reference.build(), sc.disturbance.build(),
+                         sc.t_final, x0=sc.x0, integrator=integ, record_dt=sc.t_final)
             h = r.step
+            if not r.convergence.converged:
+                bounded = [hh for hh, ch in zip(r.convergence.steps, r.convergence.changes,
+                                                strict=False) if math.isfinite(ch)]
+                if bounded:
+                    h = bounded[0]
+                notes.append(f"{c.name}: the nominal run does not converge under step halving "
+                             f"(changes {', '.join(f'{x:.2g}' for x in r.convergence.changes)});"
+                             f" samples run at {h:g} s, the coarsest bounded step, and are "
+                             "checked like every sample")
+        if not _divides(sc.t_final, h):
+            raise ScenarioError(f"--step: {h:g} s must divide t_final = {sc.t_final:g} s")
         steps[c.name] = h
-        for hh in (h,):
-            n = round(sc.t_final / hh)
-            if abs(n * hh - sc.t_final) > 1e-9 * sc.t_final:
-                raise ScenarioError(f"--step: {hh:g} s must divide t_final = {sc.t_final:g} s")
-    return MonteCarloPlan(sc.to_dict(), sc.hash(), samples, seed, chunk_size, steps)
+        checks[c.name] = 2 * h if _divides(sc.t_final, 2 * h) else h / 2
+        if getattr(ctrl, "inference", None) == "table":
+            table_check[c.name] = _table_check(sc, c, ctrl, h)
+    return MonteCarloPlan(sc.to_dict(), sc.hash(), samples, seed, chunk_size, steps, checks,
+                          integ.rtol, integ.atol, fuzzy_inference or "scenario",
+                          table_check or None, tuple(notes))
+
+
+def _table_check(sc: Scenario, spec, ctrl, h: float) -> dict:
+    """How far a tabulated fuzzy controller moves the nominal run from exact inference."""
+    from ..controllers.registry import TYPES
+
+    settings = dict(spec.settings)
+    settings["inference"] = "exact"
+    exact = TYPES["fuzzy"].build(spec.name, settings)
+    runs = [simulate(sc.plant.build(), cc, sc.reference.build(), sc.disturbance.build(),
+                     sc.t_final, x0=sc.x0, integrator=RK4(h, check=False), record_dt=sc.t_final)
+            for cc in (ctrl, exact)]
+    if any(r.status.value == "diverged" for r in runs):
+        dev = math.inf
+    else:
+        a, b = (np.r_[r.metrics["IAE"], r.metrics["ITAE"]] for r in runs)
+        dev = float(np.max(np.abs(a - b) / np.abs(b)))
+    return {"nominal_max_relative_deviation": dev, "tables": ctrl.accuracy()}
 
 
 def _perturbed_disturbance(base: np.ndarray, amp, omega, phase) -> Signal:
@@ -117,7 +186,8 @@ def sample_inputs(sc: Scenario, unc: dict, seed: int, lo: int, hi: int):
     return np.array(packed), dists, np.array(x0s), draws
 
 
-def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, float]):
+def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, float],
+              check_steps: dict[str, float], rtol: float = 1e-3, atol: float = 1e-6):
     """Simulate samples ``lo..hi-1`` for every controller; a pandas DataFrame, one row each.
 
     A pure function of its arguments (it runs in-process or on a Dask worker alike).
@@ -129,12 +199,25 @@ def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, floa
     packed, dists, x0s, draws = sample_inputs(sc, unc, seed, lo, hi)
     rows = []
     for c in sc.controllers:
-        br = simulate_batch(packed, c.build(), sc.reference.build(), dists, sc.t_final,
-                            x0=x0s, integrator=RK4(steps[c.name], check=False),
-                            record_dt=sc.t_final)
+        ctrl = c.build()
+        runs = [simulate_batch(packed, ctrl, sc.reference.build(), dists, sc.t_final,
+                               x0=x0s, integrator=RK4(hh, check=False), record_dt=sc.t_final)
+                for hh in (steps[c.name], check_steps[c.name])]
+        br, bc = runs
+        a, b = (np.column_stack([r.metrics["IAE"], r.metrics["ITAE"]]) for r in runs)
+        fine = a if steps[c.name] <= check_steps[c.name] else b
+        change = np.max(np.abs(a - b) / np.maximum(np.abs(fine), atol / rtol), axis=1)
         for k in range(hi - lo):
-            rec = {"sample": lo + k, "controller": c.name, "status": br.status[k].value,
-                   "diverged_at": float(br.diverged_at[k]), "step": steps[c.name]}
+            if br.status[k].value == "diverged":
+                status, ch = "diverged", math.nan
+            elif bc.status[k].value == "diverged":
+                status, ch = "not_converged", math.inf
+            else:
+                ch = float(change[k])
+                status = "ok" if ch <= rtol else "not_converged"
+            rec = {"sample": lo + k, "controller": c.name, "status": status,
+                   "diverged_at": float(br.diverged_at[k]), "step": steps[c.name],
+                   "step_change": ch}
             for m in ("IAE", "ITAE", "ISE", "ITSE"):
                 for i in range(4):
                     rec[f"{m}_e{i + 1}"] = float(br.metrics[m][k, i])
@@ -194,8 +277,12 @@ def _prepare(folder: Path, pl: MonteCarloPlan, resume: bool) -> set[int]:
 
 def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = None,
                    workers: int | None = None, resume: bool = True,
-                   on_chunk: Callable[[int, int], None] | None = None):
-    """Run (or resume) every chunk and return all per-sample rows as one DataFrame."""
+                   on_chunk: Callable[[int, int], None] | None = None, cluster=None):
+    """Run (or resume) every chunk and return all per-sample rows as one DataFrame.
+
+    ``cluster``: a ``(cluster, client)`` pair from :func:`start_local_cluster` to use
+    (and close) instead of starting one.
+    """
     import pandas as pd
 
     folder = Path(out) / "chunks"
@@ -204,34 +291,61 @@ def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = Non
     tick = on_chunk or (lambda a, b: None)
     tick(len(done), pl.n_chunks)
     if todo:
-        if scheduler is None and not workers:
+        if scheduler is None and not workers and cluster is None:
             for k in todo:
                 lo, hi = pl.chunk_range(k)
-                _write_chunk(folder, k, run_chunk(pl.scenario, pl.seed, lo, hi, pl.steps))
+                _write_chunk(folder, k, run_chunk(pl.scenario, pl.seed, lo, hi, pl.steps,
+                                                  pl.check_steps, pl.rtol, pl.atol))
                 done.add(k)
                 tick(len(done), pl.n_chunks)
         else:
-            _run_dask(pl, folder, todo, done, scheduler, workers, tick)
+            _run_dask(pl, folder, todo, done, scheduler, workers, tick, cluster)
+    elif cluster is not None:
+        cluster[1].close()
+        cluster[0].close()
     frames = [pd.read_parquet(_chunk_path(folder, k)) for k in range(pl.n_chunks)]
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values(["controller", "sample"], kind="stable").reset_index(drop=True)
 
 
-def _run_dask(pl, folder, todo, done, scheduler, workers, tick) -> None:
-    from distributed import Client, LocalCluster, as_completed
+def warm_worker(scenario: dict) -> None:
+    """Load the compiled kernels and build the scenario's controllers (tables included)."""
+    from .. import _kernel
+
+    sc = Scenario.from_dict(scenario)
+    for c in sc.controllers:
+        law = c.build().compiled()
+        _kernel.kernel_for(law.law_id)
+
+
+def start_local_cluster(workers: int, scenario: dict | None = None):
+    """A loopback LocalCluster and its client; with ``scenario`` the workers are warmed."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None)
+    client = Client(cluster)
+    if scenario is not None:
+        client.run(warm_worker, scenario)
+    return cluster, client
+
+
+def _run_dask(pl, folder, todo, done, scheduler, workers, tick, started=None) -> None:
+    from distributed import Client, as_completed
 
     cluster = None
-    if scheduler is not None:
+    if started is not None:
+        cluster, client = started
+    elif scheduler is not None:
         client = Client(scheduler, timeout="20s")
     else:
-        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
+        cluster, client = start_local_cluster(workers)
     try:
         futs = {}
         for k in todo:
             lo, hi = pl.chunk_range(k)
             f = client.submit(run_chunk, pl.scenario, pl.seed, lo, hi, pl.steps,
+                              pl.check_steps, pl.rtol, pl.atol,
                               key=f"armbench-chunk-{pl.scenario_hash}-{pl.seed}-{k}",
                               retries=3, pure=False)
             futs[f] = k
@@ -244,4 +358,3 @@ def _run_dask(pl, folder, todo, done, scheduler, workers, tick) -> None:
         client.close()
         if cluster is not None:
             cluster.close()
-

@@ -11,6 +11,7 @@ from ..base import CompiledController, CompiledLaw
 from .fis import read_fis
 from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
+from .table import build_table
 
 __all__ = ["FuzzyGainScheduler"]
 
@@ -28,13 +29,19 @@ class FuzzyGainScheduler(CompiledController):
         ``"state"`` (the paper: the scheduler reads the states) or ``"error"``.
     sample_time:
         ``0`` for the continuous block (default) or a sample time in s.
+    inference:
+        ``"exact"`` (default): full Mamdani inference at every call.  ``"table"``: each
+        scheduler tabulated on ``table_points`` per input and interpolated
+        (:mod:`~armbench.controllers.fuzzy.table`; two systems of two inputs only),
+        about 100 times faster; :attr:`tables` holds each table's measured deviation.
     """
 
     n_states = 0
     signal_names = ("K1", "K3", "no_fire")
 
     def __init__(self, systems: tuple[FIS, ...] | None = None, schedule_on: str = "state",
-                 sample_time: float = 0.0, name: str = "fuzzy") -> None:
+                 sample_time: float = 0.0, name: str = "fuzzy", inference: str = "exact",
+                 table_points: int = 513) -> None:
         systems = tuple(systems) if systems is not None else paper_systems()
         if schedule_on not in ("state", "error"):
             raise ValueError(f"fuzzy.schedule_on: must be 'state' or 'error', got {schedule_on!r}")
@@ -54,12 +61,25 @@ class FuzzyGainScheduler(CompiledController):
                                  f"{len(s.outputs)}")
         else:
             raise ValueError("fuzzy.systems: give one or two systems")
+        if inference not in ("exact", "table"):
+            raise ValueError(f"fuzzy.inference: must be 'exact' or 'table', got {inference!r}")
         self.systems = systems
         self.schedule_on = schedule_on
         self.sample_time = float(sample_time)
         self.discrete = False
         self.name = name
-        parts = [np.array([1.0 if schedule_on == "error" else 0.0, float(len(systems))])]
+        self.inference = inference
+        on = 1.0 if schedule_on == "error" else 0.0
+        if inference == "table":
+            if len(systems) != 2:
+                raise ValueError("fuzzy.inference: 'table' needs two systems of two inputs")
+            self.tables = tuple(build_table(s, table_points) for s in systems)
+            t1, t2 = (t.packed for t in self.tables)
+            self._law = CompiledLaw(4, np.concatenate([[on, float(t1.size)], t1, t2]),
+                                    n_states=0, n_signals=3)
+            return
+        self.tables = ()
+        parts = [np.array([on, float(len(systems))])]
         for s in systems:
             parts += [np.array([float(s.packed.size)]), s.packed]
         self._law = CompiledLaw(2, np.concatenate(parts), n_states=0, n_signals=3)
@@ -69,6 +89,13 @@ class FuzzyGainScheduler(CompiledController):
         """The paper's tables with the universes of ``design``."""
         fis_opts = {k: kw.pop(k) for k in ("mode", "n_points") if k in kw}
         return cls(paper_systems(design, **fis_opts), **kw)
+
+    def accuracy(self) -> dict | None:
+        """Largest deviation of each table from the exact inference (``None`` when exact)."""
+        if self.inference != "table":
+            return None
+        return {t.name: {"points": list(t.points), "max_abs_error": t.max_error,
+                         "relative_to_range": t.relative_error} for t in self.tables}
 
     @classmethod
     def from_fis(cls, *paths: str | Path, **kw) -> FuzzyGainScheduler:
@@ -81,6 +108,9 @@ class FuzzyGainScheduler(CompiledController):
     def gains(self, x) -> np.ndarray:
         """Scheduled gains ``(N, 2)`` = ``(K1, K3)`` at states ``x (N, 4)``."""
         x = np.asarray(x, dtype=float).reshape(-1, 4)
+        if self.inference == "table":
+            return np.column_stack([self.tables[0].evaluate(x[:, 0:2]),
+                                    self.tables[1].evaluate(x[:, 2:4])])
         if len(self.systems) == 2:
             return np.column_stack([self.systems[0].evaluate(x[:, 0:2])[:, 0],
                                     self.systems[1].evaluate(x[:, 2:4])[:, 0]])

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from .kernel import H_WORK, fis_eval
+from .table import table_eval, table_nofire
 
 
 @njit(cache=True, error_model="numpy")
@@ -46,3 +47,28 @@ def fuzzy_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
     sig[0] = k[0]
     sig[1] = k[1]
     sig[2] = float(mask)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
+def fuzzy_table_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+    """Eq. (8) with each scheduler read from its lookup table (:mod:`.table`).
+
+    Packed parameters: ``[schedule_on, len_1, table_1..., table_2...]``.
+    """
+    off2 = 2 + int(p[1])
+    y1 = x[0]
+    y2 = x[1]
+    y3 = x[2]
+    y4 = x[3]
+    if p[0] > 0.5:
+        y1 -= xd[0]
+        y2 -= xd[1]
+        y3 -= xd[2]
+        y4 -= xd[3]
+    k1 = table_eval(p, 2, y1, y2)
+    k3 = table_eval(p, off2, y3, y4)
+    u[0] = -k1 * (x[0] - xd[0])
+    u[1] = -k3 * (x[2] - xd[2])
+    sig[0] = k1
+    sig[1] = k3
+    sig[2] = float(table_nofire(p, 2, y1, y2) | (table_nofire(p, off2, y3, y4) << 1))
