@@ -208,10 +208,19 @@ def test_interrupted_local_run_resumes(scen, tmp_path):
 
 
 def test_local_cluster_workers_identical(scen, reference, tmp_path):
-    sc = load_scenario(scen)
-    pl = plan(sc, 12, 7, chunk_size=4)
-    df = run_montecarlo(pl, tmp_path, workers=2)
-    pd.testing.assert_frame_equal(df, reference)
+    """``--workers 2``: the cluster starts (and warms) while the plan runs; same numbers."""
+    p = _cli("montecarlo", str(scen), "--samples", "12", "--seed", "7", "--chunk-size", "4",
+             "--out", str(tmp_path / "w"), "--workers", "2")
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "w" / "samples.parquet"),
+                                  reference)
+    text = (tmp_path / "w" / "summary.md").read_text()
+    assert "lookup table" in text and "checked against" in text
+    p = _cli("montecarlo", str(scen), "--samples", "2", "--out", str(tmp_path / "bad"),
+             "--fuzzy-inference", "fast")
+    err = p.stderr.read()
+    assert p.wait() == 2 and "--fuzzy-inference" in err and "Traceback" not in err
+    assert not (tmp_path / "bad").exists()
 
 
 def test_scenario_without_uncertainty_rejected_by_plan(tmp_path):

@@ -283,7 +283,6 @@ def _generated_source(law_name: str) -> str:
             "from armbench.plants import two_link\n"
             "from armbench.signals.program import signal_eval  # noqa: F401\n"
             "from armbench import _laws\n\n"
-            "# the plant and the law inlined into the loop (no call, no reference counting)\n"
             "xdot_kernel = two_link.xdot_kernel\n"
             f"_LAW = _laws.{law_name}\n\n\n"
 

@@ -220,6 +220,8 @@ def montecarlo(
     from .studies.montecarlo import plan, run_montecarlo
     from .studies.outputs import clean_json
 
+    if fuzzy_inference not in ("table", "exact"):
+        raise UserError(f"--fuzzy-inference: must be 'table' or 'exact', got {fuzzy_inference!r}")
     sc = _scenario(scenario)
     if not sc.uncertainty:
         from .studies.paper import UNCERTAINTY
@@ -239,10 +241,7 @@ def montecarlo(
 
         from .studies.montecarlo import _with_inference, start_local_cluster
 
-        try:
-            warm = _with_inference(sc, fuzzy_inference).to_dict()
-        except ValueError:
-            warm = None
+        warm = _with_inference(sc, fuzzy_inference).to_dict()
         pool = ThreadPoolExecutor(1)
         started = pool.submit(start_local_cluster, workers, warm)
         pool.shutdown(wait=False)
