@@ -76,10 +76,15 @@ def test_every_sample_is_step_checked(scen, reference):
     assert pl.fuzzy_inference == "table" and "fuzzy" in pl.table_check
     assert pl.table_check["fuzzy"]["nominal_max_relative_deviation"] < 1e-3
     ok = reference[reference["status"] != "diverged"]
-    assert np.all(np.isfinite(ok["step_change"]))
+    assert not ok["step_change"].isna().any()      # inf where the check run diverged
     conv = ok["step_change"] <= pl.rtol
     assert ((ok["status"] == "ok") == conv).all()
     assert set(reference["status"]) <= {"ok", "not_converged", "diverged"}
+    rec = summarize(reference, 0)["controllers"]["pid"]
+    assert rec["n"] == rec["diverged"] + rec["not_converged"] + int((conv & (ok["controller"]
+                                                                           == "pid")).sum())
+    assert rec["check_diverged"] == int((~np.isfinite(ok[ok["controller"] == "pid"]
+                                                     ["step_change"])).sum())
 
 
 def test_summary_reports_divergence_and_pairs(reference):

@@ -39,8 +39,10 @@ def summarize(df, seed: int = 0) -> dict:
                "not_converged": int((d["status"] == "not_converged").sum()), "metrics": {}}
         if "step_change" in d:
             ch = ok["step_change"].to_numpy(dtype=float)
+            fin = ch[np.isfinite(ch)]
             rec["step"] = float(d["step"].iloc[0])
-            rec["step_change_max"] = float(np.max(ch)) if ch.size else None
+            rec["step_change_max"] = float(np.max(fin)) if fin.size else None
+            rec["check_diverged"] = int(ch.size - fin.size)   # bounded, but not at 2 h
         for m in METRICS:
             x = ok[m].to_numpy(dtype=float)
             if x.size == 0:
@@ -83,6 +85,11 @@ def summarize(df, seed: int = 0) -> dict:
     return out
 
 
+def _check_div(r: dict) -> str:
+    n = r.get("check_diverged", 0)
+    return f", {n} of them because the run at the check step diverged" if n else ""
+
+
 def _numerics_lines(s: dict) -> list[str]:
     """Steps, the per-sample step check and the fuzzy inference used, in words."""
     pl = s.get("plan") or {}
@@ -96,7 +103,7 @@ def _numerics_lines(s: dict) -> list[str]:
         out.append(f"- {c}: RK4 at {r['step']:g} s, each sample checked against "
                    f"{chk:g} s: {r['n'] - r['diverged'] - r['not_converged']} ok, "
                    f"{r['not_converged']} not converged (IAE/ITAE changed by more than "
-                   f"{rtol:g}), {r['diverged']} diverged; largest change "
+                   f"{rtol:g}{_check_div(r)}), {r['diverged']} diverged; largest change "
                    f"{'—' if mx is None else f'{mx:.2g}'}.")
     inf = pl.get("fuzzy_inference")
     if inf == "table":
