@@ -16,7 +16,7 @@ and reported ``not_converged`` when IAE or ITAE changed by more than ``rtol``
 (``step_change`` holds the change), ``diverged`` when it left the bound.
 
 Fuzzy controllers run with tabulated inference by default (``fuzzy_inference =
-"table"``, :mod:`armbench.controllers.fuzzy.table`), about 100 times faster than the
+"table"``, :mod:`armbench.controllers.fuzzy.table`), about 25 times faster than the
 exact Mamdani inference; the plan measures, on the nominal arm at the Monte-Carlo step,
 how far the table moves IAE and ITAE from the exact inference, and the summary reports
 it.  ``fuzzy_inference = "exact"`` runs the exact inference on every sample.

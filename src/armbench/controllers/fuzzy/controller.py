@@ -33,7 +33,8 @@ class FuzzyGainScheduler(CompiledController):
         ``"exact"`` (default): full Mamdani inference at every call.  ``"table"``: each
         scheduler tabulated on ``table_points`` per input and interpolated
         (:mod:`~armbench.controllers.fuzzy.table`; two systems of two inputs only),
-        about 100 times faster; :attr:`tables` holds each table's measured deviation.
+        the fuzzy loop about 25 times faster; :meth:`accuracy` gives each table's measured
+        deviation.
     """
 
     n_states = 0
