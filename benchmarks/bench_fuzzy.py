@@ -7,26 +7,17 @@ ratio to scikit-fuzzy's ``ControlSystemSimulation.compute()`` per point, at batc
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
-import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
-from armbench.controllers.fuzzy import TABLE_I, paper_systems
+from armbench.controllers.fuzzy import paper_systems
 
-
-def skfuzzy_system(fis, n_universe=1001):
-    q = ctrl.Antecedent(np.linspace(*fis.inputs[0].range, n_universe), "q1")
-    w = ctrl.Antecedent(np.linspace(*fis.inputs[1].range, n_universe), "q1dot")
-    k = ctrl.Consequent(np.linspace(*fis.outputs[0].range, n_universe), "K1")
-    for var, v in ((q, fis.inputs[0]), (w, fis.inputs[1]), (k, fis.outputs[0])):
-        for m in v.mfs:
-            var[m.name] = fuzz.trimf(var.universe, list(m.params))
-    names = [m.name for m in fis.inputs[0].mfs]
-    rules = [ctrl.Rule(q[names[i]] & w[names[j]], k[TABLE_I[i][j]])
-             for i in range(5) for j in range(5)]
-    return ctrl.ControlSystem(rules)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from helpers import skfuzzy_system  # noqa: E402  (the same rebuild the tests check)
 
 
 def best_of(f, reps=3):

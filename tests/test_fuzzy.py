@@ -25,6 +25,7 @@ from armbench.controllers.fuzzy import (
     read_fis,
     write_fis,
 )
+from helpers import skfuzzy_system
 
 LAB = {"VS": 0, "S": 1, "M": 2, "H": 3, "VH": 4}
 
@@ -168,19 +169,7 @@ def test_against_skfuzzy_control_system():
     from skfuzzy import control as ctrl
 
     fis = paper_systems()[0]
-    u_q = np.linspace(-1.5, 1.5, 3001)
-    u_w = np.linspace(-300, 300, 3001)
-    u_k = np.linspace(1500, 2500, 20001)
-    q = ctrl.Antecedent(u_q, "q1")
-    w = ctrl.Antecedent(u_w, "q1dot")
-    k = ctrl.Consequent(u_k, "K1")
-    for var, v in ((q, fis.inputs[0]), (w, fis.inputs[1]), (k, fis.outputs[0])):
-        for m in v.mfs:
-            var[m.name] = fuzz.trimf(var.universe, list(m.params))
-    names = [m.name for m in fis.inputs[0].mfs]
-    rules = [ctrl.Rule(q[names[i]] & w[names[j]], k[TABLE_I[i][j]])
-             for i in range(5) for j in range(5)]
-    sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+    sim = ctrl.ControlSystemSimulation(skfuzzy_system(fis, (3001, 3001, 20001)))
     rng = np.random.default_rng(3)
     for _ in range(10):
         xi = (rng.uniform(-1.4, 1.4), rng.uniform(-280, 280))
