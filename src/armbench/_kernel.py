@@ -67,9 +67,18 @@ def _ref_state(ref, t, out, v, dv):
     out[3] = dv[1]
 
 
+def workspace(nb: int, nz: int, nsig: int, npar: int) -> tuple:
+    """The buffers :func:`run_batch_template` works on, for ``nb`` arms."""
+    z = np.zeros
+    nzb, nsb = max(nz, 1), max(nsig, 1)
+    return (z((nb, 4 + nz)), z((nb, 2)), z((nb, 2)), z((nb, nsb)), z((nb, 2)),
+            z(4), z(nzb), z(4), z(nzb), z(4), z(4), z(4), z(2), z(2), z(2), z(2), z(2),
+            z((4, 4 + nz)), z(4), z(2), z(2), z(2), z(nzb), z(nsb), z(4), z(4), z(npar))
+
+
 def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist,
               t0, h, n_steps, rec_every, bound,
-              t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div):
+              t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, ws):
     """Integrate ``B`` arms over ``n_steps`` steps of size ``h``; see the module docstring.
 
     Shapes: ``x0 (B, 4)``, ``z0 (B, nz)``, ``p (B, 9)``, ``ref (n, 9)``, ``dist (Bd, n, 9)``
@@ -77,13 +86,15 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
     ``u_rec (B, R, 2)``, ``d_rec (Bd, R, 2)``, ``s_rec (B, R, nsig)``,
     ``metrics (B, N_METRICS)``, ``status (B,)`` and ``t_div (B,)``.
 
-    The inner loop works on preallocated one-arm buffers (no array views are made
-    per step), which keeps numba's reference counting out of the hot path.
+    ``ws`` is the work space from :func:`workspace`.  The inner loop works on these
+    preallocated one-arm buffers (no array is made per step), so the loop allocates
+    nothing and, for a law that allocates nothing, compiles without reference counting.
     """
     nb = x0.shape[0]
     shared_d = dist.shape[0] == 1
     ny = 4 + nz if mode == CONTINUOUS else 4
-    y = np.empty((nb, 4 + nz))
+    (y, uh, up, sh, dend, xa, za, xs, zs, xd0, xd1, xd2, dd0, dd1, dd2, v, dv, ks, xdt, ddt,
+     u, ua, zo, sg, e, xdot, pb) = ws
     for b in range(nb):
         for i in range(4):
             y[b, i] = x0[b, i]
@@ -93,36 +104,9 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
         t_div[b] = math.nan
         for c in range(N_METRICS):
             metrics[b, c] = 0.0
-    uh = np.zeros((nb, 2))          # held (sampled) or last-evaluated output
-    up = np.zeros((nb, 2))          # output at the previous major step
-    sh = np.zeros((nb, max(nsig, 1)))
-    # one-arm buffers, reused for every arm and step
-    xa = np.empty(4)
-    za = np.empty(max(nz, 1))
-    xs = np.empty(4)
-    zs = np.empty(max(nz, 1))
-    xd0 = np.empty(4)
-    xd1 = np.empty(4)
-    xd2 = np.empty(4)
-    dd0 = np.empty(2)
-    dd1 = np.empty(2)
-    dd2 = np.empty(2)
-    v = np.empty(2)
-    dv = np.empty(2)
-    ks = np.empty((4, 4 + nz))          # the four RK4 slopes
-    xdt = np.empty(4)
-    ddt = np.empty(2)
-    u = np.empty(2)
-    ua = np.empty(2)
-    zo = np.empty(max(nz, 1))
-    sg = np.empty(max(nsig, 1))
-    e = np.empty(4)
-    xdot = np.empty(4)
-    pb = np.empty(p.shape[1])
     dist0 = dist[0]
     distb = dist0
-    # signals at the end of a step are those at the start of the next one
-    dend = np.empty((nb, 2))
+    # signals at the end of a step are those at the start of the next one (dend: per arm)
     _ref_state(ref, t0, xd2, v, dv)
     if shared_d:
         signal_eval(dist0, t0, dd2, dv, False)
@@ -259,23 +243,34 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
 # The loop above is the single source.  For speed each built-in law gets its own
 # compiled copy in which the law is called directly: a call that could reach every law
 # makes numba reference-count the array arguments at every step.  The copies are
-# written as modules into the cache folder, so numba can cache them.  The plant and
-# the laws that allocate nothing are compiled without reference counting
-# (``_nrt=False``): each increment or decrement is an atomic operation, and with the
-# branches of a law numba's pruning leaves them in; they cost more than a PID step.
-# (Compiling the loop itself that way, on buffers passed in, is slower: arguments may
-# alias, so the compiler reloads them.)
+# written as modules into the cache folder, so numba can cache them.
+#
+# A law that allocates nothing (compiled with ``_nrt=False``: PID, hold, the table
+# fuzzy law) gets a loop compiled without reference counting, with the law and the
+# plant inlined into it.  A call to a compiled function passes every array argument as
+# a seven-to-nine-word structure, which costs more than a PID law; inlining removes
+# that, and without reference counting the inlined code adds no atomic increments.
+# Laws that allocate (exact fuzzy inference, MPC) are called as functions from a loop
+# with reference counting.
 
 _GENERATED: dict[int, object] = {}
 run_batch = njit(cache=True, error_model="numpy")(run_batch_template)
 
 
-def _generated_source(law_name: str) -> str:
+def _generated_source(law_name: str, nrt_free: bool) -> str:
     import inspect
 
     src = inspect.getsource(run_batch_template)
     src = src.replace("def run_batch_template(", "def run_batch(")
     src = src.replace("call_law(law_id, ", "_LAW(")
+    if nrt_free:
+        inline = ("njit(inline=\"always\", error_model=\"numpy\")({}.py_func)")
+        plant = inline.format("two_link.xdot_kernel")
+        law = inline.format(f"_laws.{law_name}")
+        deco = '@njit(cache=True, error_model="numpy", _nrt=False)\n'
+    else:
+        plant, law = "two_link.xdot_kernel", f"_laws.{law_name}"
+        deco = '@njit(cache=True, error_model="numpy")\n'
     return ("# Generated by armbench from armbench._kernel.run_batch_template; do not edit.\n"
             "import math\n\nimport numpy as np\nfrom numba import njit\n\n"
             "from armbench._kernel import *  # noqa: F403\n"
@@ -283,10 +278,8 @@ def _generated_source(law_name: str) -> str:
             "from armbench.plants import two_link\n"
             "from armbench.signals.program import signal_eval  # noqa: F401\n"
             "from armbench import _laws\n\n"
-            "xdot_kernel = two_link.xdot_kernel\n"
-            f"_LAW = _laws.{law_name}\n\n\n"
-
-            '@njit(cache=True, error_model="numpy")\n' + src)
+            f"xdot_kernel = {plant}\n"
+            f"_LAW = {law}\n\n\n" + deco + src)
 
 
 def kernel_for(law_id: int):
@@ -309,7 +302,8 @@ def kernel_for(law_id: int):
             raise OSError("no cache folder")
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"armbench_loop_{names[law_id]}.py"
-        text = _generated_source(names[law_id])
+        nrt_free = getattr(_laws, names[law_id]).targetoptions.get("_nrt") is False
+        text = _generated_source(names[law_id], nrt_free)
         if not path.exists() or path.read_text() != text:
             import os
 

@@ -99,7 +99,8 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
     ir = K.kernel_for(law.law_id)(law.law_id, law.params, law.n_states, law.n_signals, mode, sps, ts,
                      x0, z0, p, ref, dist, 0.0, h, n, rec_every, bound,
-                     t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div)
+                     t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div,
+                     K.workspace(nb, law.n_states, law.n_signals, p.shape[1]))
     assert ir == nr
     return _Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
 
@@ -242,7 +243,8 @@ def _hold_chunk(u, y, p, ref, dprog, t0, h, m, bound) -> _Raw:
     z0 = np.ascontiguousarray(np.broadcast_to(u, (nb, 2)), dtype=float)
     K.kernel_for(HOLD)(HOLD, np.zeros(1), 2, 0, K.DISCRETE, m + 1, m * h,
                 np.ascontiguousarray(y, dtype=float), z0, p, ref, dprog, t0, h, m, 1, bound,
-                t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div)
+                t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div,
+                K.workspace(nb, 2, 0, p.shape[1]))
     return _Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
 
 
