@@ -123,3 +123,14 @@ def test_invalid_parameters_rejected():
         TwoLinkParams(p1=0.001)
     with pytest.raises(ValueError, match="fv1"):
         TwoLinkParams(fv1=-1)
+
+
+@given(st.floats(-1e3, 1e3), st.floats(-0.0125, 0.0125))
+def test_cos_sin_near_matches_libm(q, dq):
+    # the compiled loop's shortcut for cos/sin at the RK4 stages of one step
+    from armbench.plants.two_link import cos_sin_near
+
+    qn = q + dq
+    c, s = cos_sin_near(math.cos(q), math.sin(q), q, qn)
+    assert abs(c - math.cos(qn)) <= 4e-16
+    assert abs(s - math.sin(qn)) <= 4e-16

@@ -17,7 +17,7 @@ from dataclasses import astuple, dataclass, fields
 import numpy as np
 from numba import njit
 
-__all__ = ["N_PARAMS", "TwoLinkArm", "TwoLinkParams", "xdot_kernel"]
+__all__ = ["N_PARAMS", "TwoLinkArm", "TwoLinkParams", "cos_sin_near", "xdot_kernel", "xdot_trig"]
 
 #: Length of the packed parameter vector: p1..p4, fv1, fv2, fc1, fc2, friction_eps.
 N_PARAMS = 9
@@ -81,11 +81,37 @@ def xdot_kernel(x, u0, u1, d0, d1, p, out):
 
     ``p`` is the packed parameter vector (:meth:`TwoLinkParams.packed`).
     """
-    q2 = x[2]
+    xdot_trig(x, math.cos(x[2]), math.sin(x[2]), u0, u1, d0, d1, p, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cos_sin_near(c, s, q, qn):
+    """``cos(qn), sin(qn)`` from ``c = cos(q)``, ``s = sin(q)`` for ``qn`` near ``q``.
+
+    For ``|qn - q| < 0.01`` by the angle-addition formulas with the Taylor series of
+    the increment (truncation below 1e-20, so the result is within a few units in the
+    last place of ``math.cos``/``math.sin``); otherwise by ``math.cos``/``math.sin``.
+    The RK4 stages of one step differ from its start by such increments, so the
+    compiled loop needs one ``sin``/``cos`` pair per step instead of four.
+    """
+    dq = qn - q
+    if abs(dq) < 0.01:
+        d2 = dq * dq
+        sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+        cn = c * cd - s * sd
+        sn = s * cd + c * sd
+    else:
+        cn = math.cos(qn)
+        sn = math.sin(qn)
+    return cn, sn
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
+    """:func:`xdot_kernel` given ``c = cos(x[2])`` and ``s = sin(x[2])``: the model itself."""
     w1 = x[1]
     w2 = x[3]
-    c = math.cos(q2)
-    s = math.sin(q2)
     p1, p2, p3, p4 = p[0], p[1], p[2], p[3]
     m12 = p2 + p3 * c - p4 * s
     m11 = p1 + p2 + 2.0 * (p3 * c - p4 * s)
