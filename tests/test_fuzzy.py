@@ -337,6 +337,33 @@ def test_table_matches_exact_inference_at_nodes_and_converges_quadratically():
         assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
 
 
+def test_table_disk_cache_round_trip_and_rebuild(tmp_path, monkeypatch):
+    import numba
+
+    from armbench.controllers.fuzzy import table as T
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(T, "_CACHE", {})
+    k1 = paper_systems()[0]
+    built = T.build_table(k1, 33)
+    files = list((tmp_path / "fuzzy-tables").glob("*.npz"))
+    assert len(files) == 1
+    monkeypatch.setattr(T, "_CACHE", {})
+    real_build = T._build
+    monkeypatch.setattr(T, "_build", lambda *a: pytest.fail("rebuilt despite the cache"))
+    loaded = T.build_table(k1, 33)
+    np.testing.assert_array_equal(loaded.packed, built.packed)
+    assert loaded.max_error == built.max_error
+    # another system or grid is another entry; a damaged entry is rebuilt
+    monkeypatch.setattr(T, "_build", real_build)
+    T.build_table(k1, 65)
+    assert len(list((tmp_path / "fuzzy-tables").glob("*.npz"))) == 2
+    files[0].write_bytes(b"not a table")
+    monkeypatch.setattr(T, "_CACHE", {})
+    again = T.build_table(k1, 33)
+    np.testing.assert_array_equal(again.packed, built.packed)
+
+
 def test_table_controller_close_to_exact_in_closed_loop():
     from armbench import RK4, simulate
 

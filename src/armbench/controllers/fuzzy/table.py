@@ -165,11 +165,58 @@ def build_table(fis: FIS, points: int = 513) -> FisTable:
     if key not in _CACHE:
         if len(_CACHE) >= 16:
             _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = _build(fis, points)
+        _CACHE[key] = _load_or_build(fis, points)
     return _CACHE[key]
 
 
 _CACHE: dict[tuple, FisTable] = {}
+
+
+def _disk_path(fis: FIS, points: int):
+    """Where a built table is kept between runs (``None``: no cache folder).
+
+    Next to the compiled kernels, named by a hash of the system, the grid and the
+    sources of the fuzzy engine, so a change to any of them builds afresh.
+    """
+    import hashlib
+    from pathlib import Path
+
+    import numba
+
+    if not numba.config.CACHE_DIR:
+        return None
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.read_bytes())
+    h.update(fis.name.encode())
+    h.update(fis.packed.tobytes())
+    h.update(str(points).encode())
+    return Path(numba.config.CACHE_DIR) / "fuzzy-tables" / f"{h.hexdigest()[:24]}.npz"
+
+
+def _load_or_build(fis: FIS, points: int) -> FisTable:
+    """A table from the disk cache, or built (and its accuracy measured) and stored."""
+    import os
+
+    path = _disk_path(fis, points)
+    if path is not None and path.exists():
+        try:
+            with np.load(path) as z:
+                t = FisTable(fis, (points, points), z["packed"])
+                t._max_error = float(z["max_error"])
+            return t
+        except (OSError, KeyError, ValueError):
+            pass
+    t = _build(fis, points)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.stem}.{os.getpid()}.npz")   # processes may race
+            np.savez(tmp, packed=t.packed, max_error=t.max_error)
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return t
 
 
 def _vertex_period(var, grid: np.ndarray) -> int:
