@@ -1,6 +1,7 @@
 """Monte-Carlo: paired draws, chunk independence, Dask backends, worker loss, resume."""
 
 import json
+import math
 import os
 import signal
 import socket
@@ -11,6 +12,8 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from armbench.studies.mc_summary import summarize
 from armbench.studies.montecarlo import plan, run_chunk, run_montecarlo, sample_inputs
@@ -96,6 +99,20 @@ def test_summary_reports_divergence_and_pairs(reference):
     assert "most robust" in s["verdict"]
     m = s["controllers"]["pid"]["metrics"]["iae_pos"]
     assert m["ci95"][0] <= m["mean"] <= m["ci95"][1]
+
+
+@given(st.integers(0, 2**32 - 1))
+@settings(max_examples=10, deadline=None)
+def test_bootstrap_interval_matches_normal_theory(seed):
+    # the percentile bootstrap of a mean against mean +- 1.96 s / sqrt(n)
+    from armbench.studies.mc_summary import _boot_cis
+
+    rng = np.random.default_rng(seed)
+    x = rng.normal(3.0, 2.0, (400, 2)) * [1.0, 10.0]
+    for (lo, hi), col in zip(_boot_cis(x, rng), x.T, strict=True):
+        half = 1.96 * col.std(ddof=1) / math.sqrt(col.size)
+        assert abs((hi - lo) / 2 - half) < 0.12 * half
+        assert abs((hi + lo) / 2 - col.mean()) < 0.15 * half
 
 
 def test_invalid_uncertainty_rejected(tmp_path):

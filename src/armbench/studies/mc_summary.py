@@ -12,13 +12,24 @@ __all__ = ["summarize", "summary_markdown", "write_plots"]
 METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i in range(1, 5)]
 
 
-def _boot_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: float = 0.95):
-    if x.size == 0:
-        return (math.nan, math.nan)
-    idx = rng.integers(0, x.size, (n, x.size))
-    means = x[idx].mean(axis=1)
+def _boot_cis(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: float = 0.95):
+    """Percentile bootstrap intervals of the mean of each column of ``x (size, k)``.
+
+    Every resample of the rows is drawn as multinomial counts, so one set of ``n``
+    resamples serves all columns (one matrix product).
+    """
+    x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    if x.shape[0] == 0:
+        return [(math.nan, math.nan)] * x.shape[1]
+    counts = rng.multinomial(x.shape[0], np.full(x.shape[0], 1.0 / x.shape[0]), size=n)
+    means = counts @ x / x.shape[0]
     a = (1 - level) / 2
-    return (float(np.quantile(means, a)), float(np.quantile(means, 1 - a)))
+    lo, hi = np.quantile(means, [a, 1 - a], axis=0)
+    return [(float(u), float(v)) for u, v in zip(lo, hi, strict=True)]
+
+
+def _boot_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: float = 0.95):
+    return _boot_cis(np.asarray(x, dtype=float)[:, None], rng, n, level)[0]
 
 
 def summarize(df, seed: int = 0) -> dict:
@@ -43,12 +54,12 @@ def summarize(df, seed: int = 0) -> dict:
             rec["step"] = float(d["step"].iloc[0])
             rec["step_change_max"] = float(np.max(fin)) if fin.size else None
             rec["check_diverged"] = int(ch.size - fin.size)   # bounded, but not at 2 h
-        for m in METRICS:
+        cis = _boot_cis(ok[METRICS].to_numpy(dtype=float), rng)
+        for m, (lo, hi) in zip(METRICS, cis, strict=True):
             x = ok[m].to_numpy(dtype=float)
             if x.size == 0:
                 rec["metrics"][m] = None
                 continue
-            lo, hi = _boot_ci(x, rng)
             rec["metrics"][m] = {"mean": float(x.mean()), "ci95": [lo, hi],
                                  "median": float(np.median(x)),
                                  "q05": float(np.quantile(x, 0.05)),
