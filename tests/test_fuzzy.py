@@ -337,6 +337,21 @@ def test_table_matches_exact_inference_at_nodes_and_converges_quadratically():
         assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
 
 
+def test_table_cell_parity_by_bits_equals_general_rule():
+    # on power-of-two grids a cell's crease direction is read from a bit of its index;
+    # the general (floating-point) rule must pick the same triangles everywhere
+    from armbench.controllers.fuzzy.table import FisTable, build_table
+
+    k1 = paper_systems()[0]
+    t = build_table(k1, 129)
+    assert t.packed[11] >= 0
+    general = t.packed.copy()
+    general[11] = -1.0
+    g = FisTable(k1, t.points, general)
+    x = np.random.default_rng(3).uniform([-1.6, -320.0], [1.6, 320.0], (20000, 2))
+    np.testing.assert_array_equal(t.evaluate(x), g.evaluate(x))
+
+
 def test_table_disk_cache_round_trip_and_rebuild(tmp_path, monkeypatch):
     import numba
 

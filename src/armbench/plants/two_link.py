@@ -97,8 +97,9 @@ def cos_sin_near(c, s, q, qn):
     dq = qn - q
     if abs(dq) < 0.01:
         d2 = dq * dq
-        sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
-        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+        # Horner form with the coefficients as products (no division in the loop)
+        sd = dq * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
         cn = c * cd - s * sd
         sn = s * cd + c * sd
     else:
@@ -125,11 +126,12 @@ def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
     g2 = p[5] * w2 + p[7] * _sgn(w2, eps)
     r1 = u0 + d0 - cq1 - g1
     r2 = u1 + d1 - cq2 - g2
-    det = m11 * m22 - m12 * m12
+    # 1 / det depends on q2 alone: computed alongside the control law, off the critical path
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
     out[0] = w1
-    out[1] = (m22 * r1 - m12 * r2) / det
+    out[1] = (m22 * r1 - m12 * r2) * inv_det
     out[2] = w2
-    out[3] = (m11 * r2 - m12 * r1) / det
+    out[3] = (m11 * r2 - m12 * r1) * inv_det
 
 
 @njit(cache=True, error_model="numpy")

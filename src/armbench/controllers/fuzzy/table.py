@@ -10,7 +10,7 @@ reported with every result that uses it.
 
 Packed layout of one table (read by :func:`table_eval`)::
 
-    [lo1, hi1, lo2, hi2, n1, n2, scale1, scale2, default, has_flags, 2 / period,
+    [lo1, hi1, lo2, hi2, n1, n2, scale1, scale2, default, has_flags, 2 / period, shift,
      values (n1 * n2, row-major in input 1), flags (n1 * n2, only if has_flags)]
 
 Interpolation: where both inputs' membership functions are evenly spaced triangles
@@ -39,7 +39,7 @@ from .membership import MF_CODES, PIECEWISE_LINEAR
 
 __all__ = ["FisTable", "T_HEADER", "build_table", "table_eval"]
 
-T_HEADER = 11
+T_HEADER = 12
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -80,7 +80,11 @@ def table_eval(p, off, x1, x2):
             # (the diagonals of each membership cell, see _period).  A square split
             # along its other diagonal is this one mirrored in input 1.  Written
             # without branches on the position (they would be mispredicted).
-            rising = (int((i + 0.5) * inv_half) & 1) == (int((j + 0.5) * inv_half) & 1)
+            shift = int(p[off + 11])            # log2(period / 2), -1 if not a power of 2
+            if shift >= 0:
+                rising = (((i ^ j) >> shift) & 1) == 0
+            else:
+                rising = (int((i + 0.5) * inv_half) & 1) == (int((j + 0.5) * inv_half) & 1)
             if not rising:
                 a = 1.0 - a
                 v00, v10 = v10, v00
@@ -241,6 +245,13 @@ def _inv_half(period: int) -> float:
     return 2.0 / period if period else 0.0
 
 
+def _shift(period: int) -> float:
+    """``log2(period / 2)`` where that is an integer (the parity of a cell is then a bit
+    of its index), else -1."""
+    half = period // 2
+    return float(half.bit_length() - 1) if period and half & (half - 1) == 0 else -1.0
+
+
 def _period(fis: FIS, g1: np.ndarray, g2: np.ndarray) -> int:
     """Common period of both inputs' membership cells, in grid squares (0: none)."""
     if fis.and_method != "min" or any(r.connection != 1 for r in fis.rules):
@@ -267,8 +278,9 @@ def _build(fis: FIS, points: int) -> FisTable:
     vals = vals[:, 0]
     flags = nofire[:, 0].astype(float)
     has_flags = bool(flags.any())
+    period = _period(fis, g1, g2)
     header = [lo1, hi1, lo2, hi2, points, points, (points - 1) / (hi1 - lo1),
               (points - 1) / (hi2 - lo2), float(fis.no_fire[0]), float(has_flags),
-              _inv_half(_period(fis, g1, g2))]
+              _inv_half(period), _shift(period)]
     packed = np.concatenate([np.array(header, dtype=float), vals] + ([flags] if has_flags else []))
     return FisTable(fis, (points, points), packed)
