@@ -7,22 +7,37 @@ import math
 
 import numpy as np
 
-__all__ = ["summarize", "summary_markdown", "write_plots"]
+__all__ = ["preload", "summarize", "summary_markdown", "write_plots"]
 
 METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i in range(1, 5)]
+
+
+def preload() -> None:
+    """Import what the summary and the plots need (scipy.stats, matplotlib with Agg).
+
+    Run in a thread while Dask workers compute, so the imports are done by the time
+    the results arrive.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.stats  # noqa: F401
 
 
 def _boot_cis(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: float = 0.95):
     """Percentile bootstrap intervals of the mean of each column of ``x (size, k)``.
 
-    Every resample of the rows is drawn as multinomial counts, so one set of ``n``
-    resamples serves all columns (one matrix product).
+    Every resample of the rows is held as counts (how often each row was drawn), so
+    one set of ``n`` resamples serves all columns (one matrix product).
     """
     x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
     if x.shape[0] == 0:
         return [(math.nan, math.nan)] * x.shape[1]
-    counts = rng.multinomial(x.shape[0], np.full(x.shape[0], 1.0 / x.shape[0]), size=n)
-    means = counts @ x / x.shape[0]
+    size = x.shape[0]
+    idx = rng.integers(0, size, (n, size)) + (np.arange(n) * size)[:, None]
+    counts = np.bincount(idx.ravel(), minlength=n * size).reshape(n, size)
+    means = counts @ x / size
     a = (1 - level) / 2
     lo, hi = np.quantile(means, [a, 1 - a], axis=0)
     return [(float(u), float(v)) for u, v in zip(lo, hi, strict=True)]
