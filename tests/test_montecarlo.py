@@ -229,6 +229,15 @@ def test_interrupted_local_run_resumes(scen, tmp_path):
     assert len(pd.read_parquet(part / "samples.parquet")) == 8
 
 
+def test_threaded_local_run_identical(scen, reference, tmp_path):
+    """Threads (plan and chunks) give the same plan and bit-identical samples."""
+    sc = load_scenario(scen)
+    one = plan(sc, 12, 7, chunk_size=4)
+    many = plan(sc, 12, 7, chunk_size=4, threads=3)
+    assert many.to_dict() == one.to_dict()
+    pd.testing.assert_frame_equal(run_montecarlo(many, tmp_path, threads=3), reference)
+
+
 def test_local_cluster_workers_identical(scen, reference, tmp_path):
     """``--workers 2``: the cluster starts (and warms) while the plan runs; same numbers."""
     p = _cli("montecarlo", str(scen), "--samples", "12", "--seed", "7", "--chunk-size", "4",

@@ -193,6 +193,13 @@ def tune(
         out_file.write_text(json.dumps(clean_json({"rows": rows, "best": b}), indent=2))
 
 
+def _cores() -> int:
+    """Cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
 @app.command()
 def montecarlo(
     scenario: Annotated[Path | None, typer.Argument(help=_SCENARIO_HELP)] = None,
@@ -209,6 +216,9 @@ def montecarlo(
     workers: Annotated[int | None, typer.Option(
         help="Start a local Dask cluster with this many worker processes.", min=1)] = None,
     fresh: Annotated[bool, typer.Option(help="Ignore chunks of an earlier run.")] = False,
+    threads: Annotated[int | None, typer.Option(
+        help="Threads of the in-process run (and of the nominal runs that fix the steps); "
+             "default: every core.", min=1)] = None,
     fuzzy_inference: Annotated[str, typer.Option(
         help="Fuzzy controllers' inference: 'table' (tabulated, checked against the exact "
              "inference on the nominal arm) or 'exact'.")] = "table",
@@ -234,6 +244,7 @@ def montecarlo(
     if step is not None and not step > 0:
         raise UserError(f"--step: must be > 0 s, got {step}")
     _check_writable(out_dir)
+    n_threads = threads or _cores()
     started = None
     if workers and scheduler is None:
         # the cluster starts, and its workers load the kernels, while the plan runs
@@ -246,7 +257,7 @@ def montecarlo(
         started = pool.submit(start_local_cluster, workers, warm)
         pool.shutdown(wait=False)
     try:
-        pl = plan(sc, samples, seed, chunk_size, step, fuzzy_inference)
+        pl = plan(sc, samples, seed, chunk_size, step, fuzzy_inference, threads=n_threads)
     except BaseException:
         if started is not None:
             cl, client = started.result()
@@ -268,7 +279,7 @@ def montecarlo(
             prog.update(task, completed=done)
 
         df = run_montecarlo(pl, out_dir, scheduler=scheduler, workers=workers, resume=not fresh,
-                            on_chunk=tick,
+                            on_chunk=tick, threads=n_threads,
                             cluster=None if started is None else started.result())
     df.to_parquet(out_dir / "samples.parquet", index=False)
     s = summarize(df, seed)

@@ -6,7 +6,8 @@ scenario's ``[uncertainty]`` table with ``SeedSequence([seed, i])`` (see
 comparisons are paired.  Samples are simulated in chunks; each finished chunk is
 written atomically to ``DIR/chunks/`` so an interrupted run (Ctrl-C, a lost worker)
 resumes from the chunks on disk without losing or repeating a sample.  The same
-chunk function runs in-process or on Dask workers, so both give identical numbers.
+chunk function runs in-process (on ``threads`` threads: the compiled loops release the
+GIL) or on Dask workers, so all give identical numbers.
 
 Integration: each controller runs at a fixed step ``h``: by default the step at which
 the nominal arm converged under the scenario's step halving (where the nominal run
@@ -96,8 +97,12 @@ def _divides(t_final: float, h: float) -> bool:
 
 
 def plan(sc: Scenario, samples: int, seed: int, chunk_size: int = 50,
-         step: float | None = None, fuzzy_inference: str | None = "table") -> MonteCarloPlan:
-    """Validate the settings and fix each controller's step (a nominal run if needed)."""
+         step: float | None = None, fuzzy_inference: str | None = "table",
+         threads: int | None = None) -> MonteCarloPlan:
+    """Validate the settings and fix each controller's step (a nominal run if needed).
+
+    ``threads > 1`` runs the controllers' nominal runs in parallel threads.
+    """
     if not (isinstance(samples, int) and samples >= 1):
         raise ScenarioError(f"--samples: must be an integer >= 1, got {samples!r}")
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
@@ -110,36 +115,48 @@ def plan(sc: Scenario, samples: int, seed: int, chunk_size: int = 50,
                             "nothing to sample")
     sc = _with_inference(sc, fuzzy_inference)
     integ = sc.integrator.build()
-    steps, checks, notes = {}, {}, []
-    table_check: dict = {}
-    for c in sc.controllers:
-        ctrl = c.build()
-        if step is not None:
-            h = float(step)
-        elif sc.integrator.method == "rk4":
-            h = sc.integrator.step
-        else:
-            r = simulate(sc.plant.build(), ctrl, sc.reference.build(), sc.disturbance.build(),
-                         sc.t_final, x0=sc.x0, integrator=integ, record_dt=sc.t_final)
-            h = r.step
-            if not r.convergence.converged:
-                bounded = [hh for hh, ch in zip(r.convergence.steps, r.convergence.changes,
-                                                strict=False) if math.isfinite(ch)]
-                if bounded:
-                    h = bounded[0]
-                notes.append(f"{c.name}: the nominal run does not converge under step halving "
-                             f"(changes {', '.join(f'{x:.2g}' for x in r.convergence.changes)});"
-                             f" samples run at {h:g} s, the coarsest bounded step, and are "
-                             "checked like every sample")
-        if not _divides(sc.t_final, h):
-            raise ScenarioError(f"--step: {h:g} s must divide t_final = {sc.t_final:g} s")
-        steps[c.name] = h
-        checks[c.name] = 2 * h if _divides(sc.t_final, 2 * h) else h / 2
-        if getattr(ctrl, "inference", None) == "table":
-            table_check[c.name] = _table_check(sc, c, ctrl, h)
+    if threads and threads > 1 and len(sc.controllers) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(threads, len(sc.controllers))) as ex:
+            parts = list(ex.map(lambda c: _plan_one(sc, c, step, integ), sc.controllers))
+    else:
+        parts = [_plan_one(sc, c, step, integ) for c in sc.controllers]
+    steps = {c.name: p[0] for c, p in zip(sc.controllers, parts, strict=True)}
+    checks = {c.name: p[1] for c, p in zip(sc.controllers, parts, strict=True)}
+    notes = [p[2] for p in parts if p[2]]
+    table_check = {c.name: p[3] for c, p in zip(sc.controllers, parts, strict=True) if p[3]}
     return MonteCarloPlan(sc.to_dict(), sc.hash(), samples, seed, chunk_size, steps, checks,
                           integ.rtol, integ.atol, fuzzy_inference or "scenario",
                           table_check or None, tuple(notes))
+
+
+def _plan_one(sc: Scenario, c, step: float | None, integ):
+    """One controller's step, check step, note and table check (a nominal run if needed)."""
+    ctrl = c.build()
+    note = None
+    if step is not None:
+        h = float(step)
+    elif sc.integrator.method == "rk4":
+        h = sc.integrator.step
+    else:
+        r = simulate(sc.plant.build(), ctrl, sc.reference.build(), sc.disturbance.build(),
+                     sc.t_final, x0=sc.x0, integrator=integ, record_dt=sc.t_final)
+        h = r.step
+        if not r.convergence.converged:
+            bounded = [hh for hh, ch in zip(r.convergence.steps, r.convergence.changes,
+                                            strict=False) if math.isfinite(ch)]
+            if bounded:
+                h = bounded[0]
+            note = (f"{c.name}: the nominal run does not converge under step halving "
+                    f"(changes {', '.join(f'{x:.2g}' for x in r.convergence.changes)});"
+                    f" samples run at {h:g} s, the coarsest bounded step, and are "
+                    "checked like every sample")
+    if not _divides(sc.t_final, h):
+        raise ScenarioError(f"--step: {h:g} s must divide t_final = {sc.t_final:g} s")
+    check = 2 * h if _divides(sc.t_final, 2 * h) else h / 2
+    table = _table_check(sc, c, ctrl, h) if getattr(ctrl, "inference", None) == "table" else None
+    return h, check, note, table
 
 
 def _table_check(sc: Scenario, spec, ctrl, h: float) -> dict:
@@ -277,11 +294,14 @@ def _prepare(folder: Path, pl: MonteCarloPlan, resume: bool) -> set[int]:
 
 def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = None,
                    workers: int | None = None, resume: bool = True,
-                   on_chunk: Callable[[int, int], None] | None = None, cluster=None):
+                   on_chunk: Callable[[int, int], None] | None = None, cluster=None,
+                   threads: int = 1):
     """Run (or resume) every chunk and return all per-sample rows as one DataFrame.
 
-    ``cluster``: a ``(cluster, client)`` pair from :func:`start_local_cluster` to use
-    (and close) instead of starting one.
+    In-process (no ``scheduler``, ``workers`` or ``cluster``) the chunks run on
+    ``threads`` threads (the compiled loops release the GIL); every chunk is written by
+    the calling thread as it completes.  ``cluster``: a ``(cluster, client)`` pair from
+    :func:`start_local_cluster` to use (and close) instead of starting one.
     """
     import pandas as pd
 
@@ -292,12 +312,7 @@ def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = Non
     tick(len(done), pl.n_chunks)
     if todo:
         if scheduler is None and not workers and cluster is None:
-            for k in todo:
-                lo, hi = pl.chunk_range(k)
-                _write_chunk(folder, k, run_chunk(pl.scenario, pl.seed, lo, hi, pl.steps,
-                                                  pl.check_steps, pl.rtol, pl.atol))
-                done.add(k)
-                tick(len(done), pl.n_chunks)
+            _run_local(pl, folder, todo, done, tick, threads)
         else:
             _run_dask(pl, folder, todo, done, scheduler, workers, tick, cluster)
     elif cluster is not None:
@@ -306,6 +321,34 @@ def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = Non
     frames = [pd.read_parquet(_chunk_path(folder, k)) for k in range(pl.n_chunks)]
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values(["controller", "sample"], kind="stable").reset_index(drop=True)
+
+
+def _run_local(pl, folder, todo, done, tick, threads: int) -> None:
+    def one(k):
+        lo, hi = pl.chunk_range(k)
+        return run_chunk(pl.scenario, pl.seed, lo, hi, pl.steps, pl.check_steps, pl.rtol,
+                         pl.atol)
+
+    if threads <= 1 or len(todo) <= 1:
+        for k in todo:
+            _write_chunk(folder, k, one(k))
+            done.add(k)
+            tick(len(done), pl.n_chunks)
+        return
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    warm_worker(pl.scenario)          # kernels and tables once, before the threads race
+    ex = ThreadPoolExecutor(threads)
+    try:
+        futs = {ex.submit(one, k): k for k in todo}
+        for f in as_completed(futs):
+            k = futs[f]
+            _write_chunk(folder, k, f.result())
+            done.add(k)
+            tick(len(done), pl.n_chunks)
+    finally:
+        # on an interrupt: drop the chunks not started; those running finish unwritten
+        ex.shutdown(wait=False, cancel_futures=True)
 
 
 def warm_worker(scenario: dict) -> None:

@@ -30,6 +30,7 @@ a flag; a point whose cell touches a flagged node reports no-fire.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from numba import njit
@@ -166,14 +167,16 @@ def build_table(fis: FIS, points: int = 513) -> FisTable:
     contains every vertex of evenly spaced input sets, where the surface has kinks.
     """
     key = (fis.name, fis.packed.tobytes(), points)
-    if key not in _CACHE:
-        if len(_CACHE) >= 16:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = _load_or_build(fis, points)
-    return _CACHE[key]
+    with _LOCK:                       # threads may build controllers at once
+        if key not in _CACHE:
+            if len(_CACHE) >= 16:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = _load_or_build(fis, points)
+        return _CACHE[key]
 
 
 _CACHE: dict[tuple, FisTable] = {}
+_LOCK = threading.RLock()
 
 
 def _disk_path(fis: FIS, points: int):
