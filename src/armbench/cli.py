@@ -266,12 +266,12 @@ def montecarlo(
         raise
     for n in pl.notes:
         out.print(n, markup=False)
-    if scheduler is not None or workers:
+    if scheduler is not None or workers or n_threads > 1:
         import threading
 
         from .studies.mc_summary import preload
 
-        threading.Thread(target=preload, daemon=True).start()   # while the workers compute
+        threading.Thread(target=preload, daemon=True).start()   # while the chunks compute
     with _progress() as prog:
         task = prog.add_task("monte carlo chunks", total=pl.n_chunks)
 

@@ -15,8 +15,8 @@ METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i
 def preload() -> None:
     """Import what the summary and the plots need (scipy.stats, matplotlib with Agg).
 
-    Run in a thread while Dask workers compute, so the imports are done by the time
-    the results arrive.
+    Run in a thread while the chunks compute (on Dask workers, or on threads that
+    release the GIL), so the imports are done by the time the results arrive.
     """
     import matplotlib
 
