@@ -323,6 +323,14 @@ def run_montecarlo(pl: MonteCarloPlan, out: Path, *, scheduler: str | None = Non
     return df.sort_values(["controller", "sample"], kind="stable").reset_index(drop=True)
 
 
+def _store(results, pl, folder, done, tick) -> None:
+    """Write each ``(chunk, rows)`` of ``results`` as it arrives, and count it done."""
+    for k, df in results:
+        _write_chunk(folder, k, df)
+        done.add(k)
+        tick(len(done), pl.n_chunks)
+
+
 def _run_local(pl, folder, todo, done, tick, threads: int) -> None:
     def one(k):
         lo, hi = pl.chunk_range(k)
@@ -330,10 +338,7 @@ def _run_local(pl, folder, todo, done, tick, threads: int) -> None:
                          pl.atol)
 
     if threads <= 1 or len(todo) <= 1:
-        for k in todo:
-            _write_chunk(folder, k, one(k))
-            done.add(k)
-            tick(len(done), pl.n_chunks)
+        _store(((k, one(k)) for k in todo), pl, folder, done, tick)
         return
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
@@ -341,11 +346,7 @@ def _run_local(pl, folder, todo, done, tick, threads: int) -> None:
     ex = ThreadPoolExecutor(threads)
     try:
         futs = {ex.submit(one, k): k for k in todo}
-        for f in as_completed(futs):
-            k = futs[f]
-            _write_chunk(folder, k, f.result())
-            done.add(k)
-            tick(len(done), pl.n_chunks)
+        _store(((futs[f], f.result()) for f in as_completed(futs)), pl, folder, done, tick)
     finally:
         # on an interrupt: drop the chunks not started; those running finish unwritten
         ex.shutdown(wait=False, cancel_futures=True)
@@ -392,11 +393,7 @@ def _run_dask(pl, folder, todo, done, scheduler, workers, tick, started=None) ->
                               key=f"armbench-chunk-{pl.scenario_hash}-{pl.seed}-{k}",
                               retries=3, pure=False)
             futs[f] = k
-        for f in as_completed(futs):
-            k = futs[f]
-            _write_chunk(folder, k, f.result())
-            done.add(k)
-            tick(len(done), pl.n_chunks)
+        _store(((futs[f], f.result()) for f in as_completed(futs)), pl, folder, done, tick)
     finally:
         client.close()
         if cluster is not None:
