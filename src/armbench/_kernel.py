@@ -23,9 +23,10 @@ import threading
 
 import numpy as np
 from numba import njit
+from numba.core.compiler import Compiler
 
 from ._laws import call_law
-from .plants.two_link import cos_sin_near, xdot_trig
+from .plants.two_link import N_PARAMS, accel, cos_sin_near, cos_sin_step, xdot_trig
 from .signals.program import signal_eval
 
 CONTINUOUS, SAMPLED, DISCRETE = 0, 1, 2
@@ -137,6 +138,9 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
             t_rec[ir] = t
             for i in range(4):
                 xd_rec[ir, i] = xd0[i]
+            if shared_d:
+                d_rec[0, ir, 0] = dd0[0]
+                d_rec[0, ir, 1] = dd0[1]
         sample = mode != CONTINUOUS and k % sps == 0 and not last
         w = h if (k > 0 and not last) else 0.5 * h
         for b in range(nb):
@@ -191,11 +195,7 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
                     x_rec[b, ir, i] = xa[i]
                 u_rec[b, ir, 0] = ua[0]
                 u_rec[b, ir, 1] = ua[1]
-                if shared_d:
-                    if b == 0:
-                        d_rec[0, ir, 0] = dd0[0]
-                        d_rec[0, ir, 1] = dd0[1]
-                else:
+                if not shared_d:
                     d_rec[b, ir, 0] = dd0[0]
                     d_rec[b, ir, 1] = dd0[1]
                 for c in range(nsig):
@@ -243,6 +243,362 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
     return ir
 
 
+# ------------------------------------------------------------------ the lane loop
+# For the laws that have a form on scalars (``_laws.LANE_LAWS``: PID, the table fuzzy
+# law), a second loop keeps the arms in lanes, one arm per column of ``(row, arm)``
+# arrays, and does one whole RK4 step of every arm in one loop over the arms with no
+# branch on the arm.  Compiled with the arrays declared free of aliasing, that loop is
+# vectorised (four or eight arms per instruction, the table reads as gathers).  It does
+# the same arithmetic in the same order as :func:`run_batch_template`, so its results
+# are bit-identical (tested).  What differs per arm is done around it, arm by arm: the
+# disturbance and the one sin/cos per step before, and after it the recording, the
+# status and the rare step whose stage increments are too large for the angle-addition
+# series (redone with :func:`cos_sin_near`, as the other loop does).
+
+_LAW_U = _LAW = None      # the law in scalar and array form, bound in each generated copy
+LANE_ROWS = 8             # state rows per arm: x (4) and a law state of up to 4
+# The lane buffer holds blocks of LB arms; in each block, row r of arm i is at r * LB + i.
+# The rows' distances are then constants, which LLVM needs to vectorise the loop.
+LB = 64
+R_Y, R_YN, R_P, R_CS, R_D, R_MS, R_U, R_UP = 0, 8, 16, 25, 27, 33, 59, 61
+LANE_STRIDE = 63 * LB
+
+
+def lane_workspace(nb: int, nsig: int, npar: int) -> tuple:
+    """The buffers :func:`run_lanes_template` works on, for ``nb`` arms."""
+    z = np.zeros
+    nblk = -(-nb // LB)
+    return (z(nblk * LANE_STRIDE), np.zeros(nb, np.int64),
+            z(4), z(4), z(4), z(2), z(2), z(2), z(4), z(4), z(2), z(4), z(max(nsig, 1)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _at(b, row):
+    """Index of arm ``b``'s value in ``row`` of the lane buffer."""
+    return (b // LB) * LANE_STRIDE + row * LB + b % LB
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _u(i):
+    """An index as unsigned: numba then adds no negative-index wrap-around, which would
+    hide the address pattern from LLVM's vectoriser."""
+    return np.uint64(i)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_if(w, i, v, cond):
+    i = _u(i)
+    w[i] = w[i] + v if cond else w[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _max_if(w, i, v, cond):
+    i = _u(i)
+    w[i] = v if cond & (v > w[i]) else w[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows4(w, i, r):
+    return (w[_u(i + r * LB)], w[_u(i + (r + 1) * LB)], w[_u(i + (r + 2) * LB)],
+            w[_u(i + (r + 3) * LB)])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows6(w, i, r):
+    a0, a1, a2, a3 = _rows4(w, i, r)
+    return a0, a1, a2, a3, w[_u(i + (r + 4) * LB)], w[_u(i + (r + 5) * LB)]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows8(w, i, r):
+    a0, a1, a2, a3 = _rows4(w, i, r)
+    b0, b1, b2, b3 = _rows4(w, i, r + 4)
+    return a0, a1, a2, a3, b0, b1, b2, b3
+
+
+def _lane_step_template(exact, cp, h, t, tn, x, z, c, s, out0, dist, refs, par, bound, nz):
+    """One RK4 step of one arm from its stage-0 law output: the new state, whether a
+    stage increment of ``q2`` was outside the series (``exact`` false: the series was
+    used anyway) and whether the new state left ``bound``.  ``d*`` are the disturbance
+    at the step's start, middle and end; ``r1*``, ``r2*`` the reference at its middle
+    and end.  The same arithmetic as the stages of :func:`run_batch_template`.  (Tuples
+    keep the call under 30 arguments, which numba can inline.)"""
+    x0, x1, x2, x3 = x
+    z0, z1, z2, z3 = z
+    u0, u1, dz0, dz1, dz2, dz3 = out0
+    da0, da1, db0, db1, dc0, dc1 = dist
+    r10, r11, r12, r13, r20, r21, r22, r23 = refs
+    p1, p2, p3, p4, fv1, fv2, fc1, fc2 = par
+    a1, a3 = accel(x1, x3, c, s, u0, u1, da0, da1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    hh = 0.5 * h
+    far = False
+    # stage 2
+    y0 = x0 + hh * x1
+    y1 = x1 + hh * a1
+    y2 = x2 + hh * x3
+    y3 = x3 + hh * a3
+    w0 = z0 + hh * dz0
+    w1 = z1 + hh * dz1
+    w2 = z2 + hh * dz2
+    w3 = z3 + hh * dz3
+    if exact:
+        cs, ss = cos_sin_near(c, s, x2, y2)
+    else:
+        far = far | (not (abs(y2 - x2) < 0.01))
+        cs, ss = cos_sin_step(c, s, y2 - x2)
+    v0, v1, e0, e1, e2, e3 = _LAW_U(cp, t + hh, y0, y1, y2, y3, r10, r11, r12, r13,
+                                    w0, w1, w2, w3)
+    b1, b3 = accel(y1, y3, cs, ss, v0, v1, db0, db1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    k20, k21, k22, k23 = y1, b1, y3, b3
+    # stage 3
+    y0 = x0 + hh * k20
+    y1 = x1 + hh * k21
+    y2 = x2 + hh * k22
+    y3 = x3 + hh * k23
+    w0 = z0 + hh * e0
+    w1 = z1 + hh * e1
+    w2 = z2 + hh * e2
+    w3 = z3 + hh * e3
+    if exact:
+        cs, ss = cos_sin_near(c, s, x2, y2)
+    else:
+        far = far | (not (abs(y2 - x2) < 0.01))
+        cs, ss = cos_sin_step(c, s, y2 - x2)
+    v0, v1, f0, f1, f2, f3 = _LAW_U(cp, t + hh, y0, y1, y2, y3, r10, r11, r12, r13,
+                                    w0, w1, w2, w3)
+    b1, b3 = accel(y1, y3, cs, ss, v0, v1, db0, db1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    k30, k31, k32, k33 = y1, b1, y3, b3
+    # stage 4
+    fh = 1.0 * h
+    y0 = x0 + fh * k30
+    y1 = x1 + fh * k31
+    y2 = x2 + fh * k32
+    y3 = x3 + fh * k33
+    w0 = z0 + fh * f0
+    w1 = z1 + fh * f1
+    w2 = z2 + fh * f2
+    w3 = z3 + fh * f3
+    if exact:
+        cs, ss = cos_sin_near(c, s, x2, y2)
+    else:
+        far = far | (not (abs(y2 - x2) < 0.01))
+        cs, ss = cos_sin_step(c, s, y2 - x2)
+    v0, v1, g0, g1, g2, g3 = _LAW_U(cp, tn, y0, y1, y2, y3, r20, r21, r22, r23, w0, w1, w2, w3)
+    b1, b3 = accel(y1, y3, cs, ss, v0, v1, dc0, dc1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    h6 = h / 6.0
+    n0 = x0 + h6 * (x1 + 2.0 * k20 + 2.0 * k30 + y1)
+    n1 = x1 + h6 * (a1 + 2.0 * k21 + 2.0 * k31 + b1)
+    n2 = x2 + h6 * (x3 + 2.0 * k22 + 2.0 * k32 + y3)
+    n3 = x3 + h6 * (a3 + 2.0 * k23 + 2.0 * k33 + b3)
+    n4 = z0 + h6 * (dz0 + 2.0 * e0 + 2.0 * f0 + g0)
+    n5 = z1 + h6 * (dz1 + 2.0 * e1 + 2.0 * f1 + g1)
+    n6 = z2 + h6 * (dz2 + 2.0 * e2 + 2.0 * f2 + g2)
+    n7 = z3 + h6 * (dz3 + 2.0 * e3 + 2.0 * f3 + g3)
+    bad = ((not (abs(n0) <= bound)) | (not (abs(n1) <= bound)) | (not (abs(n2) <= bound))
+           | (not (abs(n3) <= bound)) | ((nz > 0) & (not (abs(n4) <= bound)))
+           | ((nz > 1) & (not (abs(n5) <= bound))) | ((nz > 2) & (not (abs(n6) <= bound)))
+           | ((nz > 3) & (not (abs(n7) <= bound))))
+    return n0, n1, n2, n3, n4, n5, n6, n7, far, bad
+
+
+def run_lanes_template(cp, nz, nsig, x0, z0, p, ref, dist, t0, h, n_steps, rec_every, bound,
+                       t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div,
+                       W, FL, xd0, xd1, xd2, v, dv, dd, xa, za, u, zo, sg):
+    """:func:`run_batch_template` for a continuous law with a scalar form (same arguments
+    less the law id and the mode, and the buffers of :func:`lane_workspace` in place of
+    ``ws``: as separate arguments, each declared free of aliasing); the plant's friction
+    must be the paper's ``sign()`` (``friction_eps`` zero)."""
+    nb = x0.shape[0]
+    shared_d = dist.shape[0] == 1
+    for b in range(nb):
+        for i in range(4):
+            W[_at(b, R_Y + i)] = x0[b, i]
+        for c in range(LANE_ROWS - 4):
+            W[_at(b, R_Y + 4 + c)] = z0[b, c] if c < nz else 0.0
+        for i in range(N_PARAMS):
+            W[_at(b, R_P + i)] = p[b, i]
+        status[b] = OK
+        t_div[b] = math.nan
+        for c in range(N_METRICS):
+            W[_at(b, R_MS + c)] = 0.0
+    _ref_state(ref, t0, xd2, v, dv)
+    for b in range(nb):
+        signal_eval(dist[0 if shared_d else b], t0, dd, dv, False)
+        W[_at(b, R_D + 4)] = dd[0]
+        W[_at(b, R_D + 5)] = dd[1]
+    ir = 0
+    for k in range(n_steps + 1):
+        t = t0 + k * h
+        tn = t0 + (k + 1) * h
+        last = k == n_steps
+        first = k == 0
+        for i in range(4):
+            xd0[i] = xd2[i]
+        if not last:
+            _ref_state(ref, t + 0.5 * h, xd1, v, dv)
+            _ref_state(ref, tn, xd2, v, dv)
+        rec = (k % rec_every == 0) or last
+        w = h if (k > 0 and not last) else 0.5 * h
+        # per arm, before the lanes: the disturbance and the step's sin/cos
+        m0 = m1 = e0 = e1 = 0.0
+        if shared_d and not last:
+            signal_eval(dist[0], t + 0.5 * h, dd, dv, False)
+            m0, m1 = dd[0], dd[1]
+            signal_eval(dist[0], tn, dd, dv, False)
+            e0, e1 = dd[0], dd[1]
+        for b in range(nb):
+            W[_at(b, R_D + 0)] = W[_at(b, R_D + 4)]
+            W[_at(b, R_D + 1)] = W[_at(b, R_D + 5)]
+            if not last:
+                if shared_d:
+                    W[_at(b, R_D + 2)] = m0
+                    W[_at(b, R_D + 3)] = m1
+                    W[_at(b, R_D + 4)] = e0
+                    W[_at(b, R_D + 5)] = e1
+                elif status[b] == OK:
+                    signal_eval(dist[b], t + 0.5 * h, dd, dv, False)
+                    W[_at(b, R_D + 2)] = dd[0]
+                    W[_at(b, R_D + 3)] = dd[1]
+                    signal_eval(dist[b], tn, dd, dv, False)
+                    W[_at(b, R_D + 4)] = dd[0]
+                    W[_at(b, R_D + 5)] = dd[1]
+            W[_at(b, R_CS + 0)] = math.cos(W[_at(b, R_Y + 2)])
+            W[_at(b, R_CS + 1)] = math.sin(W[_at(b, R_Y + 2)])
+        r00, r01, r02, r03 = xd0[0], xd0[1], xd0[2], xd0[3]
+        r10, r11, r12, r13 = xd1[0], xd1[1], xd1[2], xd1[3]
+        r20, r21, r22, r23 = xd2[0], xd2[1], xd2[2], xd2[3]
+        refs = (r10, r11, r12, r13, r20, r21, r22, r23)
+        wt = w * t
+        # the lanes: every arm's output, metrics and step, without a branch on the arm
+        for o in range(0, nb, LB):
+            base = (o // LB) * LANE_STRIDE
+            for bi in range(min(LB, nb - o)):
+                b = o + bi
+                i0 = base + bi
+                ok = status[_u(b)] == OK
+                q0 = W[_u(i0 + (R_Y + 0) * LB)]
+                q1 = W[_u(i0 + (R_Y + 1) * LB)]
+                q2 = W[_u(i0 + (R_Y + 2) * LB)]
+                q3 = W[_u(i0 + (R_Y + 3) * LB)]
+                s0 = W[_u(i0 + (R_Y + 4) * LB)]
+                s1 = W[_u(i0 + (R_Y + 5) * LB)]
+                s2 = W[_u(i0 + (R_Y + 6) * LB)]
+                s3 = W[_u(i0 + (R_Y + 7) * LB)]
+                u0, u1, dz0, dz1, dz2, dz3 = _LAW_U(cp, t, q0, q1, q2, q3, r00, r01, r02, r03,
+                                                    s0, s1, s2, s3)
+                fin = math.isfinite(u0) & math.isfinite(u1)
+                good = ok & fin
+                a0 = abs(q0 - r00)
+                a1 = abs(q1 - r01)
+                a2 = abs(q2 - r02)
+                a3 = abs(q3 - r03)
+                # (selects, not branches: a value changes only where the arm is good)
+                _add_if(W, i0 + (R_MS + M_IAE) * LB, w * a0, good)
+                _add_if(W, i0 + (R_MS + M_IAE + 1) * LB, w * a1, good)
+                _add_if(W, i0 + (R_MS + M_IAE + 2) * LB, w * a2, good)
+                _add_if(W, i0 + (R_MS + M_IAE + 3) * LB, w * a3, good)
+                _add_if(W, i0 + (R_MS + M_ITAE) * LB, wt * a0, good)
+                _add_if(W, i0 + (R_MS + M_ITAE + 1) * LB, wt * a1, good)
+                _add_if(W, i0 + (R_MS + M_ITAE + 2) * LB, wt * a2, good)
+                _add_if(W, i0 + (R_MS + M_ITAE + 3) * LB, wt * a3, good)
+                _add_if(W, i0 + (R_MS + M_ISE) * LB, w * a0 * a0, good)
+                _add_if(W, i0 + (R_MS + M_ISE + 1) * LB, w * a1 * a1, good)
+                _add_if(W, i0 + (R_MS + M_ISE + 2) * LB, w * a2 * a2, good)
+                _add_if(W, i0 + (R_MS + M_ISE + 3) * LB, w * a3 * a3, good)
+                _add_if(W, i0 + (R_MS + M_ITSE) * LB, wt * a0 * a0, good)
+                _add_if(W, i0 + (R_MS + M_ITSE + 1) * LB, wt * a1 * a1, good)
+                _add_if(W, i0 + (R_MS + M_ITSE + 2) * LB, wt * a2 * a2, good)
+                _add_if(W, i0 + (R_MS + M_ITSE + 3) * LB, wt * a3 * a3, good)
+                _max_if(W, i0 + (R_MS + M_PEAK_E) * LB, a0, good)
+                _max_if(W, i0 + (R_MS + M_PEAK_E + 1) * LB, a1, good)
+                _max_if(W, i0 + (R_MS + M_PEAK_E + 2) * LB, a2, good)
+                _max_if(W, i0 + (R_MS + M_PEAK_E + 3) * LB, a3, good)
+                _add_if(W, i0 + (R_MS + M_EFFORT) * LB, w * u0 * u0, good)
+                _add_if(W, i0 + (R_MS + M_EFFORT + 1) * LB, w * u1 * u1, good)
+                _max_if(W, i0 + (R_MS + M_PEAK_U) * LB, abs(u0), good)
+                _max_if(W, i0 + (R_MS + M_PEAK_U + 1) * LB, abs(u1), good)
+                tv = good & (not first)
+                _add_if(W, i0 + (R_MS + M_TV_U) * LB, abs(u0 - W[_u(i0 + (R_UP + 0) * LB)]), tv)
+                _add_if(W, i0 + (R_MS + M_TV_U + 1) * LB, abs(u1 - W[_u(i0 + (R_UP + 1) * LB)]), tv)
+                W[_u(i0 + (R_UP + 0) * LB)] = u0 if good else W[_u(i0 + (R_UP + 0) * LB)]
+                W[_u(i0 + (R_UP + 1) * LB)] = u1 if good else W[_u(i0 + (R_UP + 1) * LB)]
+                W[_u(i0 + (R_U + 0) * LB)] = u0
+                W[_u(i0 + (R_U + 1) * LB)] = u1
+                n0, n1, n2, n3, n4, n5, n6, n7, far, bad = _lane_step_template(
+                    False, cp, h, t, tn, (q0, q1, q2, q3), (s0, s1, s2, s3),
+                    W[_u(i0 + R_CS * LB)], W[_u(i0 + (R_CS + 1) * LB)], (u0, u1, dz0, dz1, dz2, dz3),
+                    _rows6(W, i0, R_D), refs, _rows8(W, i0, R_P), bound, nz)
+                W[_u(i0 + (R_YN + 0) * LB)] = n0
+                W[_u(i0 + (R_YN + 1) * LB)] = n1
+                W[_u(i0 + (R_YN + 2) * LB)] = n2
+                W[_u(i0 + (R_YN + 3) * LB)] = n3
+                W[_u(i0 + (R_YN + 4) * LB)] = n4
+                W[_u(i0 + (R_YN + 5) * LB)] = n5
+                W[_u(i0 + (R_YN + 6) * LB)] = n6
+                W[_u(i0 + (R_YN + 7) * LB)] = n7
+                FL[_u(b)] = (0 if fin else 1) | (2 if far else 0) | (4 if bad else 0)
+        # per arm, after the lanes: recording, status, the steps to redo
+        if rec:
+            t_rec[ir] = t
+            for i in range(4):
+                xd_rec[ir, i] = xd0[i]
+            if shared_d:
+                d_rec[0, ir, 0] = W[_at(0, R_D)]
+                d_rec[0, ir, 1] = W[_at(0, R_D + 1)]
+        for b in range(nb):
+            if status[b] != OK:
+                continue
+            f = FL[b]
+            if f & 1:
+                status[b] = DIVERGED
+                t_div[b] = t
+                continue
+            if rec:
+                for i in range(4):
+                    x_rec[b, ir, i] = W[_at(b, R_Y + i)]
+                u_rec[b, ir, 0] = W[_at(b, R_U + 0)]
+                u_rec[b, ir, 1] = W[_at(b, R_U + 1)]
+                if not shared_d:
+                    d_rec[b, ir, 0] = W[_at(b, R_D + 0)]
+                    d_rec[b, ir, 1] = W[_at(b, R_D + 1)]
+                if nsig > 0:
+                    for i in range(4):
+                        xa[i] = W[_at(b, R_Y + i)]
+                    for c in range(nz):
+                        za[c] = W[_at(b, R_Y + 4 + c)]
+                    dd[0] = W[_at(b, R_D + 0)]
+                    dd[1] = W[_at(b, R_D + 1)]
+                    _LAW(t, xa, xd0, dd, za, cp, ref, dist[0 if shared_d else b], u, zo, sg)
+                    for c in range(nsig):
+                        s_rec[b, ir, c] = sg[c]
+            if last:
+                continue
+            if f & 2:       # a stage outside the series: this arm's step again, exactly
+                i0 = _at(b, 0)
+                q0, q1, q2, q3 = _rows4(W, i0, R_Y)
+                s0, s1, s2, s3 = _rows4(W, i0, R_Y + 4)
+                u0, u1, dz0, dz1, dz2, dz3 = _LAW_U(cp, t, q0, q1, q2, q3, r00, r01, r02, r03,
+                                                    s0, s1, s2, s3)
+                n0, n1, n2, n3, n4, n5, n6, n7, far, bad = _lane_step_template(
+                    True, cp, h, t, tn, (q0, q1, q2, q3), (s0, s1, s2, s3),
+                    W[_u(i0 + R_CS * LB)], W[_u(i0 + (R_CS + 1) * LB)], (u0, u1, dz0, dz1, dz2, dz3),
+                    _rows6(W, i0, R_D), refs, _rows8(W, i0, R_P), bound, nz)
+                for i, val in enumerate((n0, n1, n2, n3, n4, n5, n6, n7)):
+                    W[_u(i0 + (R_YN + i) * LB)] = val
+                f = 4 if bad else 0
+            for i in range(LANE_ROWS):
+                W[_at(b, R_Y + i)] = W[_at(b, R_YN + i)]
+            if f & 4:
+                status[b] = DIVERGED
+                t_div[b] = t + h
+        if rec:
+            ir += 1
+    for b in range(nb):
+        for c in range(N_METRICS):
+            metrics[b, c] = W[_at(b, R_MS + c)]
+    return ir
+
+
 # ------------------------------------------------------------------ one loop per law
 # The loop above is the single source.  For speed each built-in law gets its own
 # compiled copy in which the law is called directly: a call that could reach every law
@@ -261,6 +617,16 @@ _GENERATED: dict[int, object] = {}
 run_batch = njit(cache=True, error_model="numpy", nogil=True)(run_batch_template)
 
 
+_HEADER = ("# Generated by armbench from armbench._kernel; do not edit.\n"
+           "import math\n\nimport numpy as np\nfrom numba import njit\n\n"
+           "from armbench._kernel import *  # noqa: F403\n"
+           "from armbench._kernel import (NoAliasCompiler, _accumulate, _add_if, _at, _u,  # noqa: F401\n"
+           "    _max_if, _ref_state, _rows4, _rows6, _rows8)\n"
+           "from armbench.plants.two_link import accel, cos_sin_near, cos_sin_step, xdot_trig  # noqa\n"
+           "from armbench.signals.program import signal_eval  # noqa: F401\n"
+           "from armbench import _laws\n\n")
+
+
 def _generated_source(law_name: str, nrt_free: bool) -> str:
     import inspect
 
@@ -269,18 +635,38 @@ def _generated_source(law_name: str, nrt_free: bool) -> str:
     src = src.replace("call_law(law_id, ", "_LAW(")
     if nrt_free:
         law = f"njit(inline=\"always\", error_model=\"numpy\")(_laws.{law_name}.py_func)"
-        deco = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)\n'
+        deco = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+                'pipeline_class=NoAliasCompiler)\n')
     else:
         law = f"_laws.{law_name}"
-        deco = '@njit(cache=True, error_model="numpy", nogil=True)\n'
-    return ("# Generated by armbench from armbench._kernel.run_batch_template; do not edit.\n"
-            "import math\n\nimport numpy as np\nfrom numba import njit\n\n"
-            "from armbench._kernel import *  # noqa: F403\n"
-            "from armbench._kernel import _accumulate, _ref_state  # noqa: F401\n"
-            "from armbench.plants.two_link import cos_sin_near, xdot_trig  # noqa: F401\n"
-            "from armbench.signals.program import signal_eval  # noqa: F401\n"
-            "from armbench import _laws\n\n"
-            f"_LAW = {law}\n\n\n" + deco + src)
+        deco = '@njit(cache=True, error_model="numpy", nogil=True, pipeline_class=NoAliasCompiler)\n'
+    return _HEADER + f"_LAW = {law}\n\n\n" + deco + src
+
+
+def _lane_source(law_name: str, lane_name: str) -> str:
+    import inspect
+
+    step = inspect.getsource(_lane_step_template).replace("def _lane_step_template(",
+                                                          "def _lane_step(")
+    loop = inspect.getsource(run_lanes_template).replace("def run_lanes_template(",
+                                                         "def run_lanes(")
+    loop = loop.replace("_lane_step_template(", "_lane_step(")
+    return (_HEADER
+            + f"_LAW = njit(inline=\"always\", error_model=\"numpy\")(_laws.{law_name}.py_func)\n"
+            + f"_LAW_U = _laws.{lane_name}\n\n\n"
+            + '@njit(cache=True, error_model="numpy", inline="always")\n' + step + "\n\n"
+            + '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+              'pipeline_class=NoAliasCompiler)\n' + loop)
+
+
+class NoAliasCompiler(Compiler):
+    """numba's compiler with every array argument declared free of aliasing (LLVM
+    ``noalias``), as C's ``restrict``: the loops' arrays never overlap, and knowing it
+    lets LLVM keep values in registers and vectorise the lane loop."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return super().define_pipelines()
 
 
 def kernel_for(law_id: int):
@@ -300,39 +686,60 @@ def kernel_for(law_id: int):
 _LOCK = threading.Lock()
 
 
-def _make_kernel(law_id: int):
+def lane_kernel_for(law_id: int):
+    """The lane loop (:func:`run_lanes_template`) of a law, or ``None`` if it has none."""
+    if law_id in _LANES:
+        return _LANES[law_id]
+    with _LOCK:
+        if law_id not in _LANES:
+            from . import _laws
+
+            names = _laws.LANE_LAWS.get(law_id)
+            _LANES[law_id] = None if names is None else _load_generated(
+                f"armbench_lanes_{names[1]}", _lane_source(*names), "run_lanes")
+    return _LANES[law_id]
+
+
+_LANES: dict[int, object] = {}
+
+
+def _load_generated(modname: str, text: str, fname: str):
+    """Write ``text`` as a module into the cache folder, import it and return ``fname``
+    from it (``None`` where there is no cache folder)."""
     import importlib.util
+    import os
+    import sys
     from pathlib import Path
 
     import numba
 
+    if not numba.config.CACHE_DIR:
+        return None
+    try:
+        folder = Path(numba.config.CACHE_DIR) / "generated"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{modname}.py"
+        if not path.exists() or path.read_text() != text:
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")   # processes may race here
+            tmp.write_text(text)
+            tmp.replace(path)
+    except OSError:
+        return None
+    spec = importlib.util.spec_from_file_location(modname, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[modname] = mod       # numba's cache re-imports the module by name
+    spec.loader.exec_module(mod)
+    return getattr(mod, fname)
+
+
+def _make_kernel(law_id: int):
     from . import _laws
 
     names = {_laws.HOLD: "hold_law", _laws.PID: "pid_law", _laws.FUZZY: "fuzzy_law",
              _laws.MPC: "mpc_law", _laws.FUZZY_TABLE: "fuzzy_table_law"}
-    fn = run_batch
-    try:
-        folder = Path(numba.config.CACHE_DIR or "") / "generated"
-        if not numba.config.CACHE_DIR:
-            raise OSError("no cache folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"armbench_loop_{names[law_id]}.py"
-        nrt_free = getattr(_laws, names[law_id]).targetoptions.get("_nrt") is False
-        text = _generated_source(names[law_id], nrt_free)
-        if not path.exists() or path.read_text() != text:
-            import os
-
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")   # processes may race here
-            tmp.write_text(text)
-            tmp.replace(path)
-        import sys
-
-        modname = f"armbench_loop_{names[law_id]}"
-        spec = importlib.util.spec_from_file_location(modname, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod       # numba's cache re-imports the module by name
-        spec.loader.exec_module(mod)
-        fn = mod.run_batch
-    except (OSError, KeyError):
-        pass
-    return fn
+    if law_id not in names:
+        return run_batch
+    nrt_free = getattr(_laws, names[law_id]).targetoptions.get("_nrt") is False
+    fn = _load_generated(f"armbench_loop_{names[law_id]}",
+                         _generated_source(names[law_id], nrt_free), "run_batch")
+    return run_batch if fn is None else fn

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from numba import njit
 
-from .controllers.fuzzy.law import fuzzy_law, fuzzy_table_law
+from .controllers.fuzzy.law import fuzzy_law, fuzzy_table_law, fuzzy_table_u
 from .controllers.mpc_law import mpc_law
-from .controllers.pid import pid_law
+from .controllers.pid import pid_law, pid_u
 
 HOLD, PID, FUZZY, MPC, FUZZY_TABLE = 0, 1, 2, 3, 4
 
@@ -44,3 +44,24 @@ def apply_law(law_id, t, x, xd, d, z, params, ref, dist, u, zout, sig):
     """Evaluate a law for each arm of a batch (rows of every array but ``params``)."""
     for i in range(x.shape[0]):
         call_law(law_id, t, x[i], xd[i], d[i], z[i], params, ref, dist, u[i], zout[i], sig[i])
+
+
+# ------------------------------------------------------------------ laws on scalars
+# The laws the lane loop (:func:`armbench._kernel.run_lanes_template`) can run: the same
+# law as above on scalar arguments, ``(p, t, x0..x3, r0..r3, z0..z3) -> (u1, u2, dz0..dz3)``
+# (states beyond the law's own are zero and their derivatives ignored).
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pid_lane(p, t, x0, x1, x2, x3, r0, r1, r2, r3, z0, z1, z2, z3):
+    return pid_u(p, x0, x2, r0, r2, z0, z1, z2, z3)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fuzzy_table_lane(p, t, x0, x1, x2, x3, r0, r1, r2, r3, z0, z1, z2, z3):
+    u0, u1, _k1, _k3 = fuzzy_table_u(p, x0, x1, x2, x3, r0, r1, r2, r3)
+    return u0, u1, 0.0, 0.0, 0.0, 0.0
+
+
+#: Law id -> (array form, scalar form) of the laws with a lane loop.
+LANE_LAWS = {PID: ("pid_law", "pid_lane"), FUZZY_TABLE: ("fuzzy_table_law", "fuzzy_table_lane")}

@@ -84,6 +84,20 @@ class _Raw:
     controller_step_s: float
 
 
+#: Use the lane loop where it applies (``False``: always the arm-by-arm loop; both give
+#: the same numbers to the last bit).
+LANES = True
+
+
+def _lanes_apply(law, mode, p) -> bool:
+    """Whether :func:`armbench._kernel.run_lanes_template` can run this law: a continuous
+    law with a scalar form, at most four law states, the paper's sign() friction."""
+    from ._laws import LANE_LAWS
+
+    return (LANES and law.law_id in LANE_LAWS and mode == K.CONTINUOUS
+            and law.n_states <= K.LANE_ROWS - 4 and bool(np.all(p[:, 8] == 0.0)))
+
+
 def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) -> _Raw:
     nb = x0.shape[0]
     nr = n // rec_every + (1 if n % rec_every == 0 else 2)
@@ -97,10 +111,16 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     status = np.zeros(nb, dtype=np.int64)
     t_div = np.zeros(nb)
     z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
-    ir = K.kernel_for(law.law_id)(law.law_id, law.params, law.n_states, law.n_signals, mode, sps, ts,
-                     x0, z0, p, ref, dist, 0.0, h, n, rec_every, bound,
-                     t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div,
-                     K.workspace(nb, law.n_states, law.n_signals, p.shape[1]))
+    lanes = K.lane_kernel_for(law.law_id) if _lanes_apply(law, mode, p) else None
+    if lanes is not None:
+        ir = lanes(law.params, law.n_states, law.n_signals, x0, z0, p, ref, dist, 0.0, h, n,
+                   rec_every, bound, t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status,
+                   t_div, *K.lane_workspace(nb, law.n_signals, p.shape[1]))
+    else:
+        ir = K.kernel_for(law.law_id)(law.law_id, law.params, law.n_states, law.n_signals, mode,
+                                      sps, ts, x0, z0, p, ref, dist, 0.0, h, n, rec_every, bound,
+                                      t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status,
+                                      t_div, K.workspace(nb, law.n_states, law.n_signals, p.shape[1]))
     assert ir == nr
     return _Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
 

@@ -20,7 +20,7 @@ from numba import njit
 
 from .base import CompiledController, CompiledLaw
 
-__all__ = ["PID", "PIDGains"]
+__all__ = ["PID", "PIDGains", "pid_law", "pid_u"]
 
 
 @dataclass(frozen=True)
@@ -45,32 +45,42 @@ class PIDGains:
 PAPER_GAINS = (PIDGains(86.40, 518.48, 2.54, 119.91002), PIDGains(13.0, 0.0, 9.0, 9.0))
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _joint(e, kp, ki, kd, n, umax, integ, filt):
+    """One joint: ``(u, dI/dt, df/dt)`` for error ``e`` and states ``integ``, ``filt``."""
+    dterm = n * (e - filt)
+    v = kp * e + ki * integ + kd * dterm
+    di = e
+    if v > umax:
+        v = umax
+        if e > 0.0:
+            di = 0.0
+    elif v < -umax:
+        v = -umax
+        if e < 0.0:
+            di = 0.0
+    return v, di, dterm
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pid_u(p, x0, x2, r0, r2, z0, z1, z2, z3):
+    """The law on scalars: ``(u1, u2, dz0, dz1, dz2, dz3)`` for positions ``x0, x2``,
+    references ``r0, r2`` and states ``z = [I1, f1, I2, f2]``."""
+    u0, d0, d1 = _joint(r0 - x0, p[0], p[1], p[2], p[3], p[8], z0, z1)
+    u1, d2, d3 = _joint(r2 - x2, p[4], p[5], p[6], p[7], p[9], z2, z3)
+    return u0, u1, d0, d1, d2, d3
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def pid_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
-    """``z = [I1, f1, I2, f2]``; ``p = [kp, ki, kd, n] * 2 + [umax1, umax2]``."""
-    for j in range(2):
-        e = xd[2 * j] - x[2 * j]
-        kp = p[4 * j]
-        ki = p[4 * j + 1]
-        kd = p[4 * j + 2]
-        n = p[4 * j + 3]
-        integ = z[2 * j]
-        filt = z[2 * j + 1]
-        dterm = n * (e - filt)
-        v = kp * e + ki * integ + kd * dterm
-        umax = p[8 + j]
-        di = e
-        if v > umax:
-            v = umax
-            if e > 0.0:
-                di = 0.0
-        elif v < -umax:
-            v = -umax
-            if e < 0.0:
-                di = 0.0
-        u[j] = v
-        zout[2 * j] = di
-        zout[2 * j + 1] = dterm
+    """``z = [I1, f1, I2, f2]``; ``p = [kp, ki, kd, n] * 2 + [umax1, umax2]`` (by :func:`pid_u`)."""
+    u0, u1, d0, d1, d2, d3 = pid_u(p, x[0], x[2], xd[0], xd[2], z[0], z[1], z[2], z[3])
+    u[0] = u0
+    u[1] = u1
+    zout[0] = d0
+    zout[1] = d1
+    zout[2] = d2
+    zout[3] = d3
 
 
 class PID(CompiledController):

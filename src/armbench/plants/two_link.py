@@ -4,9 +4,9 @@
 is horizontal).  State ``x = [q1, q1dot, q2, q2dot]`` (rad, rad/s), input and
 disturbance in N*m.
 
-The scalar kernel :func:`xdot_kernel` is the single source of truth for the model:
-the batched numpy method :meth:`TwoLinkArm.dynamics` and the compiled simulation
-loop both call it.
+The scalar function :func:`accel` is the single source of truth for the model: the
+kernel :func:`xdot_kernel`, the batched numpy method :meth:`TwoLinkArm.dynamics` and
+the compiled simulation loops all call it.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from dataclasses import astuple, dataclass, fields
 import numpy as np
 from numba import njit
 
-__all__ = ["N_PARAMS", "TwoLinkArm", "TwoLinkParams", "cos_sin_near", "xdot_kernel", "xdot_trig"]
+__all__ = ["N_PARAMS", "TwoLinkArm", "TwoLinkParams", "accel", "cos_sin_near", "cos_sin_step",
+           "xdot_kernel", "xdot_trig"]
 
 #: Length of the packed parameter vector: p1..p4, fv1, fv2, fc1, fc2, friction_eps.
 N_PARAMS = 9
@@ -85,23 +86,31 @@ def xdot_kernel(x, u0, u1, d0, d1, p, out):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def cos_sin_step(c, s, dq):
+    """``cos(q + dq), sin(q + dq)`` from ``c = cos(q)``, ``s = sin(q)`` for ``|dq| < 0.01``.
+
+    The angle-addition formulas with the Taylor series of the increment (truncation
+    below 1e-20, so the result is within a few units in the last place of
+    ``math.cos``/``math.sin``).  Horner form, the coefficients as products: no division.
+    """
+    d2 = dq * dq
+    sd = dq * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def cos_sin_near(c, s, q, qn):
     """``cos(qn), sin(qn)`` from ``c = cos(q)``, ``s = sin(q)`` for ``qn`` near ``q``.
 
-    For ``|qn - q| < 0.01`` by the angle-addition formulas with the Taylor series of
-    the increment (truncation below 1e-20, so the result is within a few units in the
-    last place of ``math.cos``/``math.sin``); otherwise by ``math.cos``/``math.sin``.
-    The RK4 stages of one step differ from its start by such increments, so the
-    compiled loop needs one ``sin``/``cos`` pair per step instead of four.
+    For ``|qn - q| < 0.01`` by :func:`cos_sin_step`; otherwise by
+    ``math.cos``/``math.sin``.  The RK4 stages of one step differ from its start by
+    such increments, so the compiled loop needs one ``sin``/``cos`` pair per step
+    instead of four.
     """
     dq = qn - q
     if abs(dq) < 0.01:
-        d2 = dq * dq
-        # Horner form with the coefficients as products (no division in the loop)
-        sd = dq * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
-        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-        cn = c * cd - s * sd
-        sn = s * cd + c * sd
+        cn, sn = cos_sin_step(c, s, dq)
     else:
         cn = math.cos(qn)
         sn = math.sin(qn)
@@ -109,11 +118,9 @@ def cos_sin_near(c, s, q, qn):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
-    """:func:`xdot_kernel` given ``c = cos(x[2])`` and ``s = sin(x[2])``: the model itself."""
-    w1 = x[1]
-    w2 = x[3]
-    p1, p2, p3, p4 = p[0], p[1], p[2], p[3]
+def accel(w1, w2, c, s, u0, u1, d0, d1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, eps):
+    """Joint accelerations ``(q1ddot, q2ddot)`` given ``c = cos(q2)``, ``s = sin(q2)``
+    and the joint rates: the model itself, on scalars (eq. 1 solved for qddot)."""
     m12 = p2 + p3 * c - p4 * s
     m11 = p1 + p2 + 2.0 * (p3 * c - p4 * s)
     m22 = p2
@@ -121,17 +128,24 @@ def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
     # C qdot, with C = [[-2 b w2, -b w2], [b w1, 0]]
     cq1 = -2.0 * b * w2 * w1 - b * w2 * w2
     cq2 = b * w1 * w1
-    eps = p[8]
-    g1 = p[4] * w1 + p[6] * _sgn(w1, eps)
-    g2 = p[5] * w2 + p[7] * _sgn(w2, eps)
+    g1 = fv1 * w1 + fc1 * _sgn(w1, eps)
+    g2 = fv2 * w2 + fc2 * _sgn(w2, eps)
     r1 = u0 + d0 - cq1 - g1
     r2 = u1 + d1 - cq2 - g2
     # 1 / det depends on q2 alone: computed alongside the control law, off the critical path
     inv_det = 1.0 / (m11 * m22 - m12 * m12)
-    out[0] = w1
-    out[1] = (m22 * r1 - m12 * r2) * inv_det
-    out[2] = w2
-    out[3] = (m11 * r2 - m12 * r1) * inv_det
+    return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
+    """:func:`xdot_kernel` given ``c = cos(x[2])`` and ``s = sin(x[2])`` (by :func:`accel`)."""
+    a1, a2 = accel(x[1], x[3], c, s, u0, u1, d0, d1, p[0], p[1], p[2], p[3], p[4], p[5],
+                   p[6], p[7], p[8])
+    out[0] = x[1]
+    out[1] = a1
+    out[2] = x[3]
+    out[3] = a2
 
 
 @njit(cache=True, error_model="numpy")

@@ -49,26 +49,34 @@ def fuzzy_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
     sig[2] = float(mask)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
-def fuzzy_table_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
-    """Eq. (8) with each scheduler read from its lookup table (:mod:`.table`).
+@njit(cache=True, error_model="numpy", inline="always")
+def _table_inputs(p, x0, x1, x2, x3, r0, r1, r2, r3):
+    if p[0] > 0.5:
+        return x0 - r0, x1 - r1, x2 - r2, x3 - r3
+    return x0, x1, x2, x3
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fuzzy_table_u(p, x0, x1, x2, x3, r0, r1, r2, r3):
+    """Eq. (8) on scalars with table schedulers: ``(u1, u2, K1, K3)``.
 
     Packed parameters: ``[schedule_on, len_1, table_1..., table_2...]``.
     """
-    off2 = 2 + int(p[1])
-    y1 = x[0]
-    y2 = x[1]
-    y3 = x[2]
-    y4 = x[3]
-    if p[0] > 0.5:
-        y1 -= xd[0]
-        y2 -= xd[1]
-        y3 -= xd[2]
-        y4 -= xd[3]
+    y1, y2, y3, y4 = _table_inputs(p, x0, x1, x2, x3, r0, r1, r2, r3)
     k1 = table_eval(p, 2, y1, y2)
-    k3 = table_eval(p, off2, y3, y4)
-    u[0] = -k1 * (x[0] - xd[0])
-    u[1] = -k3 * (x[2] - xd[2])
+    k3 = table_eval(p, 2 + int(p[1]), y3, y4)
+    return -k1 * (x0 - r0), -k3 * (x2 - r2), k1, k3
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
+def fuzzy_table_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+    """Eq. (8) with each scheduler read from its lookup table (:mod:`.table`), by
+    :func:`fuzzy_table_u`; signals ``K1``, ``K3`` and the no-fire mask."""
+    u0, u1, k1, k3 = fuzzy_table_u(p, x[0], x[1], x[2], x[3], xd[0], xd[1], xd[2], xd[3])
+    u[0] = u0
+    u[1] = u1
+    y1, y2, y3, y4 = _table_inputs(p, x[0], x[1], x[2], x[3], xd[0], xd[1], xd[2], xd[3])
+    off2 = 2 + int(p[1])
     sig[0] = k1
     sig[1] = k3
     sig[2] = float(table_nofire(p, 2, y1, y2) | (table_nofire(p, off2, y3, y4) << 1))
