@@ -360,6 +360,7 @@ def warm_worker(scenario: dict) -> None:
     for c in sc.controllers:
         law = c.build().compiled()
         _kernel.kernel_for(law.law_id)
+        _kernel.lane_kernel_for(law.law_id)
 
 
 def start_local_cluster(workers: int, scenario: dict | None = None):
