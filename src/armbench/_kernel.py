@@ -695,9 +695,40 @@ def lane_kernel_for(law_id: int):
             from . import _laws
 
             names = _laws.LANE_LAWS.get(law_id)
-            _LANES[law_id] = None if names is None else _load_generated(
+            fn = None if names is None else _load_generated(
                 f"armbench_lanes_{names[1]}", _lane_source(*names), "run_lanes")
+            if fn is not None:
+                _first_call(fn)
+            _LANES[law_id] = fn
     return _LANES[law_id]
+
+
+def _first_call(fn) -> None:
+    """Compile (or load from the cache) a lane loop by a call on no arms.
+
+    Where the processor has AVX-512, LLVM is told to use eight-wide vectors for it
+    (LLVM's own choice on these processors is four: it prefers 256-bit vectors to
+    keep the clock up, but this loop measures about 1.25x faster at eight).  LLVM's
+    options are global to the process, so the option is set and reset around this
+    compilation under numba's compiler lock.  The width changes no result: each lane
+    does the same arithmetic.
+    """
+    import llvmlite.binding as llvm
+    from numba.core.compiler_lock import global_compiler_lock
+
+    z = np.zeros
+    args = (z(1), 0, 0, z((0, 4)), z((0, 0)), z((0, N_PARAMS)), z((1, 9)), z((0, 1, 9)), 0.0,
+            1e-3, 0, 1, 1e6, z(1), z((0, 1, 4)), z((1, 4)), z((0, 1, 2)), z((0, 1, 2)),
+            z((0, 1, 0)), z((0, N_METRICS)), np.zeros(0, np.int64), z(0)) + lane_workspace(0, 0, 9)
+    wide = "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
+    with global_compiler_lock:
+        if wide:
+            llvm.set_option("armbench", "-force-vector-width=8")
+        try:
+            fn(*args)
+        finally:
+            if wide:
+                llvm.set_option("armbench", "-force-vector-width=0")
 
 
 _LANES: dict[int, object] = {}

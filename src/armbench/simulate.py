@@ -361,7 +361,7 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     if len(dists) not in (1, nb):
         raise ValueError(f"disturbance: give one signal or one per arm ({nb}), got {len(dists)}")
     x0 = np.asarray(DEFAULT_X0 if x0 is None else x0, dtype=float)
-    x0 = np.ascontiguousarray(np.broadcast_to(x0, (nb, 4)))
+    x0 = np.array(np.broadcast_to(x0, (nb, 4)), order="C")     # a writable copy: one signature
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0: must be finite")
     ts = float(controller.sample_time)
