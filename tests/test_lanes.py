@@ -104,3 +104,18 @@ def test_lanes_used_only_where_they_apply():
     p[1, 8] = 0.01                      # tanh friction: the arm-by-arm loop
     assert not SIM._lanes_apply(law, SIM.K.CONTINUOUS, p)
     assert not SIM._lanes_apply(FuzzyGainScheduler().compiled(), SIM.K.CONTINUOUS, p[:1])
+
+
+@pytest.mark.parametrize("name", ["pid", "fuzzy-table"])
+def test_lanes_equal_arm_loop_in_groups(monkeypatch, name):
+    """150 arms in groups of 100 (the first of two lane blocks, the second partial)."""
+    monkeypatch.setattr(SIM, "LANE_GROUP", 100)
+    rng = np.random.default_rng(11)
+    p = _arms(150, rng, 0.3)
+    dists = [paper_disturbance(a, t_on=0.1, t_off=0.3) for a in rng.uniform(50, 400, size=150)]
+    a, b = _both(monkeypatch, p, CONTROLLERS[name](), paper_reference(), dists, 0.5,
+                 integrator=RK4(1e-3, check=False), record_dt=0.01)
+    _assert_same(a, b)
+    a, b = _both(monkeypatch, p, CONTROLLERS[name](), paper_reference(), paper_disturbance(), 0.5,
+                 integrator=RK4(1e-3, check=False), record_dt=0.01)
+    _assert_same(a, b)

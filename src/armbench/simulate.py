@@ -84,6 +84,10 @@ class _Raw:
     controller_step_s: float
 
 
+#: Arms per call of the lane loop: its buffers (about 0.5 kB per arm) then stay in the
+#: processor's cache.
+LANE_GROUP = 512
+
 #: Use the lane loop where it applies (``False``: always the arm-by-arm loop; both give
 #: the same numbers to the last bit).
 LANES = True
@@ -113,9 +117,14 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
     lanes = K.lane_kernel_for(law.law_id) if _lanes_apply(law, mode, p) else None
     if lanes is not None:
-        ir = lanes(law.params, law.n_states, law.n_signals, x0, z0, p, ref, dist, 0.0, h, n,
-                   rec_every, bound, t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status,
-                   t_div, *K.lane_workspace(nb, law.n_signals, p.shape[1]))
+        # groups of arms small enough for the processor's cache, each run over all steps
+        ws = K.lane_workspace(min(nb, LANE_GROUP), law.n_signals, p.shape[1])
+        for g in range(0, nb, LANE_GROUP):
+            sl = slice(g, min(nb, g + LANE_GROUP))
+            ds = sl if dist.shape[0] > 1 else slice(0, 1)
+            ir = lanes(law.params, law.n_states, law.n_signals, x0[sl], z0[sl], p[sl], ref,
+                       dist[ds], 0.0, h, n, rec_every, bound, t_rec, x_rec[sl], xd_rec, u_rec[sl],
+                       d_rec[ds], s_rec[sl], metrics[sl], status[sl], t_div[sl], *ws)
     else:
         ir = K.kernel_for(law.law_id)(law.law_id, law.params, law.n_states, law.n_signals, mode,
                                       sps, ts, x0, z0, p, ref, dist, 0.0, h, n, rec_every, bound,
