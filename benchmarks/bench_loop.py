@@ -163,7 +163,7 @@ def main():
     for name, ctrl in (("pid", PID()), ("fuzzy", FuzzyGainScheduler()),
                        ("fuzzy-table", FuzzyGainScheduler(inference="table"))):
         for batch in (1, 100, 1000, 10000):
-            t_final = {1: 15.0, 100: 2.0, 1000: 0.5, 10000: 0.05}[batch]
+            t_final = {1: 15.0, 100: 2.0, 1000: 0.5, 10000: 0.2}[batch]
             if name == "fuzzy":
                 t_final /= 10
             r = armbench_rate(ctrl, batch, t_final)
