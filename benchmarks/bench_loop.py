@@ -107,8 +107,9 @@ def _hand_pd_loop():
 
 
 def hand_pd_rate(batch: int, n: int) -> float:
-    """A hand-written numba RK4 loop: the same plant kernel, a constant-setpoint PD law,
-    no signals, no recording and one metric: the machine's ceiling for this plant."""
+    """A hand-written numba RK4 loop, one arm at a time: the same plant kernel, a
+    constant-setpoint PD law, no signals, no recording and one metric (a reading of the
+    machine's speed at the moment; armbench's lane loop, vectorised over arms, passes it)."""
     loop = _hand_pd_loop()
     p = np.tile(TwoLinkArm().packed, (batch, 1))
     loop(p[:1], 2, H)
