@@ -245,8 +245,8 @@ def run_batch_template(law_id, cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist
 
 # ------------------------------------------------------------------ the lane loop
 # For the laws that have a form on scalars (``_laws.LANE_LAWS``: PID, the table fuzzy
-# law), a second loop keeps the arms in lanes, one arm per column of ``(row, arm)``
-# arrays, and does one whole RK4 step of every arm in one loop over the arms with no
+# law), a second loop keeps the arms in lanes, one arm per column of a blocked
+# ``(row, arm)`` buffer, and does one whole RK4 step of every arm in one loop over the arms with no
 # branch on the arm.  Compiled with the arrays declared free of aliasing, that loop is
 # vectorised (four or eight arms per instruction, the table reads as gathers).  It does
 # the same arithmetic in the same order as :func:`run_batch_template`, so its results
@@ -264,7 +264,7 @@ R_Y, R_YN, R_P, R_CS, R_D, R_MS, R_U, R_UP = 0, 8, 16, 25, 27, 33, 59, 61
 LANE_STRIDE = 63 * LB
 
 
-def lane_workspace(nb: int, nsig: int, npar: int) -> tuple:
+def lane_workspace(nb: int, nsig: int) -> tuple:
     """The buffers :func:`run_lanes_template` works on, for ``nb`` arms."""
     z = np.zeros
     nblk = -(-nb // LB)
@@ -317,12 +317,13 @@ def _rows8(w, i, r):
 
 
 def _lane_step_template(exact, cp, h, t, tn, x, z, c, s, out0, dist, refs, par, bound, nz):
-    """One RK4 step of one arm from its stage-0 law output: the new state, whether a
-    stage increment of ``q2`` was outside the series (``exact`` false: the series was
-    used anyway) and whether the new state left ``bound``.  ``d*`` are the disturbance
-    at the step's start, middle and end; ``r1*``, ``r2*`` the reference at its middle
-    and end.  The same arithmetic as the stages of :func:`run_batch_template`.  (Tuples
-    keep the call under 30 arguments, which numba can inline.)"""
+    """One RK4 step of one arm from its stage-0 law output ``out0``: the new state,
+    whether a stage increment of ``q2`` was outside the sin/cos series (``exact`` false:
+    the series was used anyway) and whether the new state left ``bound``.  ``dist`` is
+    the disturbance at the step's start, middle and end, ``refs`` the reference at its
+    middle and end, ``par`` the arm's parameters.  The same arithmetic as the stages of
+    :func:`run_batch_template`.  (Tuples keep the call under 30 arguments, which numba
+    can inline.)"""
     x0, x1, x2, x3 = x
     z0, z1, z2, z3 = z
     u0, u1, dz0, dz1, dz2, dz3 = out0
@@ -719,7 +720,7 @@ def _first_call(fn) -> None:
     z = np.zeros
     args = (z(1), 0, 0, z((0, 4)), z((0, 0)), z((0, N_PARAMS)), z((1, 9)), z((0, 1, 9)), 0.0,
             1e-3, 0, 1, 1e6, z(1), z((0, 1, 4)), z((1, 4)), z((0, 1, 2)), z((0, 1, 2)),
-            z((0, 1, 0)), z((0, N_METRICS)), np.zeros(0, np.int64), z(0)) + lane_workspace(0, 0, 9)
+            z((0, 1, 0)), z((0, N_METRICS)), np.zeros(0, np.int64), z(0)) + lane_workspace(0, 0)
     wide = "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
     with global_compiler_lock:
         if wide:

@@ -118,7 +118,7 @@ def _run_compiled(law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound) 
     lanes = K.lane_kernel_for(law.law_id) if _lanes_apply(law, mode, p) else None
     if lanes is not None:
         # groups of arms small enough for the processor's cache, each run over all steps
-        ws = K.lane_workspace(min(nb, LANE_GROUP), law.n_signals, p.shape[1])
+        ws = K.lane_workspace(min(nb, LANE_GROUP), law.n_signals)
         for g in range(0, nb, LANE_GROUP):
             sl = slice(g, min(nb, g + LANE_GROUP))
             ds = sl if dist.shape[0] > 1 else slice(0, 1)
