@@ -316,6 +316,34 @@ def _rows8(w, i, r):
     return a0, a1, a2, a3, b0, b1, b2, b3
 
 
+def _lane_stage_template(exact, cp, fh, x, z, k, c, s, tt, r, d0, d1, par):
+    """One later RK4 stage: the state ``x + fh k`` (and law state ``z + fh k``), its sin/cos
+    from the step's ``c, s``, the law at ``tt`` and reference ``r``, and the derivatives
+    there; with whether the ``q2`` increment was outside the series (``exact`` false)."""
+    x0, x1, x2, x3 = x
+    z0, z1, z2, z3 = z
+    k0, k1, k2, k3, kz0, kz1, kz2, kz3 = k
+    p1, p2, p3, p4, fv1, fv2, fc1, fc2 = par
+    y0 = x0 + fh * k0
+    y1 = x1 + fh * k1
+    y2 = x2 + fh * k2
+    y3 = x3 + fh * k3
+    w0 = z0 + fh * kz0
+    w1 = z1 + fh * kz1
+    w2 = z2 + fh * kz2
+    w3 = z3 + fh * kz3
+    far = False
+    if exact:
+        cs, ss = cos_sin_near(c, s, x2, y2)
+    else:
+        far = not (abs(y2 - x2) < 0.01)
+        cs, ss = cos_sin_step(c, s, y2 - x2)
+    r0, r1, r2, r3 = r
+    v0, v1, e0, e1, e2, e3 = _LAW_U(cp, tt, y0, y1, y2, y3, r0, r1, r2, r3, w0, w1, w2, w3)
+    b1, b3 = accel(y1, y3, cs, ss, v0, v1, d0, d1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    return y1, b1, y3, b3, e0, e1, e2, e3, far
+
+
 def _lane_step_template(exact, cp, h, t, tn, x, z, c, s, out0, dist, refs, par, bound, nz):
     """One RK4 step of one arm from its stage-0 law output ``out0``: the new state,
     whether a stage increment of ``q2`` was outside the sin/cos series (``exact`` false:
@@ -332,60 +360,15 @@ def _lane_step_template(exact, cp, h, t, tn, x, z, c, s, out0, dist, refs, par, 
     p1, p2, p3, p4, fv1, fv2, fc1, fc2 = par
     a1, a3 = accel(x1, x3, c, s, u0, u1, da0, da1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
     hh = 0.5 * h
-    far = False
-    # stage 2
-    y0 = x0 + hh * x1
-    y1 = x1 + hh * a1
-    y2 = x2 + hh * x3
-    y3 = x3 + hh * a3
-    w0 = z0 + hh * dz0
-    w1 = z1 + hh * dz1
-    w2 = z2 + hh * dz2
-    w3 = z3 + hh * dz3
-    if exact:
-        cs, ss = cos_sin_near(c, s, x2, y2)
-    else:
-        far = far | (not (abs(y2 - x2) < 0.01))
-        cs, ss = cos_sin_step(c, s, y2 - x2)
-    v0, v1, e0, e1, e2, e3 = _LAW_U(cp, t + hh, y0, y1, y2, y3, r10, r11, r12, r13,
-                                    w0, w1, w2, w3)
-    b1, b3 = accel(y1, y3, cs, ss, v0, v1, db0, db1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
-    k20, k21, k22, k23 = y1, b1, y3, b3
-    # stage 3
-    y0 = x0 + hh * k20
-    y1 = x1 + hh * k21
-    y2 = x2 + hh * k22
-    y3 = x3 + hh * k23
-    w0 = z0 + hh * e0
-    w1 = z1 + hh * e1
-    w2 = z2 + hh * e2
-    w3 = z3 + hh * e3
-    if exact:
-        cs, ss = cos_sin_near(c, s, x2, y2)
-    else:
-        far = far | (not (abs(y2 - x2) < 0.01))
-        cs, ss = cos_sin_step(c, s, y2 - x2)
-    v0, v1, f0, f1, f2, f3 = _LAW_U(cp, t + hh, y0, y1, y2, y3, r10, r11, r12, r13,
-                                    w0, w1, w2, w3)
-    b1, b3 = accel(y1, y3, cs, ss, v0, v1, db0, db1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
-    k30, k31, k32, k33 = y1, b1, y3, b3
-    # stage 4
-    fh = 1.0 * h
-    y0 = x0 + fh * k30
-    y1 = x1 + fh * k31
-    y2 = x2 + fh * k32
-    y3 = x3 + fh * k33
-    w0 = z0 + fh * f0
-    w1 = z1 + fh * f1
-    w2 = z2 + fh * f2
-    w3 = z3 + fh * f3
-    if exact:
-        cs, ss = cos_sin_near(c, s, x2, y2)
-    else:
-        far = far | (not (abs(y2 - x2) < 0.01))
-        cs, ss = cos_sin_step(c, s, y2 - x2)
-    v0, v1, g0, g1, g2, g3 = _LAW_U(cp, tn, y0, y1, y2, y3, r20, r21, r22, r23, w0, w1, w2, w3)
-    b1, b3 = accel(y1, y3, cs, ss, v0, v1, dc0, dc1, p1, p2, p3, p4, fv1, fv2, fc1, fc2, 0.0)
+    mid = (r10, r11, r12, r13)
+    k20, k21, k22, k23, e0, e1, e2, e3, far2 = _lane_stage_template(
+        exact, cp, hh, x, z, (x1, a1, x3, a3, dz0, dz1, dz2, dz3), c, s, t + hh, mid, db0, db1, par)
+    k30, k31, k32, k33, f0, f1, f2, f3, far3 = _lane_stage_template(
+        exact, cp, hh, x, z, (k20, k21, k22, k23, e0, e1, e2, e3), c, s, t + hh, mid, db0, db1, par)
+    y1, b1, y3, b3, g0, g1, g2, g3, far4 = _lane_stage_template(
+        exact, cp, 1.0 * h, x, z, (k30, k31, k32, k33, f0, f1, f2, f3), c, s, tn,
+        (r20, r21, r22, r23), dc0, dc1, par)
+    far = far2 | far3 | far4
     h6 = h / 6.0
     n0 = x0 + h6 * (x1 + 2.0 * k20 + 2.0 * k30 + y1)
     n1 = x1 + h6 * (a1 + 2.0 * k21 + 2.0 * k31 + b1)
@@ -647,14 +630,18 @@ def _generated_source(law_name: str, nrt_free: bool) -> str:
 def _lane_source(law_name: str, lane_name: str) -> str:
     import inspect
 
+    stage = inspect.getsource(_lane_stage_template).replace("def _lane_stage_template(",
+                                                            "def _lane_stage(")
     step = inspect.getsource(_lane_step_template).replace("def _lane_step_template(",
                                                           "def _lane_step(")
     loop = inspect.getsource(run_lanes_template).replace("def run_lanes_template(",
                                                          "def run_lanes(")
     loop = loop.replace("_lane_step_template(", "_lane_step(")
+    step = step.replace("_lane_stage_template(", "_lane_stage(")
     return (_HEADER
             + f"_LAW = njit(inline=\"always\", error_model=\"numpy\")(_laws.{law_name}.py_func)\n"
             + f"_LAW_U = _laws.{lane_name}\n\n\n"
+            + '@njit(cache=True, error_model="numpy", inline="always")\n' + stage + "\n\n"
             + '@njit(cache=True, error_model="numpy", inline="always")\n' + step + "\n\n"
             + '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
               'pipeline_class=NoAliasCompiler)\n' + loop)
