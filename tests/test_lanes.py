@@ -14,9 +14,12 @@ from hypothesis import strategies as st
 
 from armbench import PID, RK4, PIDGains, TwoLinkArm
 from armbench.controllers.fuzzy import FuzzyGainScheduler
+from armbench.engine.compiled import lanes_apply
+from armbench.engine.loop import CONTINUOUS, SAMPLED
 from armbench.signals import paper_disturbance, paper_reference
 
 SIM = sys.modules["armbench.simulate"]
+ENG = sys.modules["armbench.engine.compiled"]
 
 
 def _both(monkeypatch, *args, **kw):
@@ -98,18 +101,20 @@ def test_lanes_equal_arm_loop_property(monkeypatch, n, seed, h, name, rec):
 
 def test_lanes_used_only_where_they_apply():
     law = PID().compiled()
+    plant = TwoLinkArm().kernel
     p = np.tile(TwoLinkArm().packed, (2, 1))
-    assert SIM._lanes_apply(law, SIM.K.CONTINUOUS, p)
-    assert not SIM._lanes_apply(law, SIM.K.SAMPLED, p)
+    assert lanes_apply(plant, law, CONTINUOUS, p, True)
+    assert not lanes_apply(plant, law, CONTINUOUS, p, False)
+    assert not lanes_apply(plant, law, SAMPLED, p, True)
     p[1, 8] = 0.01                      # tanh friction: the arm-by-arm loop
-    assert not SIM._lanes_apply(law, SIM.K.CONTINUOUS, p)
-    assert not SIM._lanes_apply(FuzzyGainScheduler().compiled(), SIM.K.CONTINUOUS, p[:1])
+    assert not lanes_apply(plant, law, CONTINUOUS, p, True)
+    assert not lanes_apply(plant, FuzzyGainScheduler().compiled(), CONTINUOUS, p[:1], True)
 
 
 @pytest.mark.parametrize("name", ["pid", "fuzzy-table"])
 def test_lanes_equal_arm_loop_in_groups(monkeypatch, name):
     """150 arms in groups of 100 (the first of two lane blocks, the second partial)."""
-    monkeypatch.setattr(SIM, "LANE_GROUP", 100)
+    monkeypatch.setattr(ENG, "LANE_GROUP", 100)
     rng = np.random.default_rng(11)
     p = _arms(150, rng, 0.3)
     dists = [paper_disturbance(a, t_on=0.1, t_off=0.3) for a in rng.uniform(50, 400, size=150)]

@@ -50,13 +50,14 @@ def test_compiled_law_matches_closed_form():
     x = np.array([[0.1, -0.2, 1.4, 0.3]])
     t = 5.37
     R, D = mpc.horizon_signals(t)
-    from armbench._laws import apply_law
+    from armbench.engine.specialise import apply_for
 
     law = mpc.compiled()
     u = np.empty((1, 2))
     zo = np.empty((1, 2))
-    apply_law(law.law_id, t, x, np.zeros((1, 4)), np.zeros((1, 2)), np.zeros((1, 2)), law.params,
-              paper_reference().program, paper_disturbance().program, u, zo, np.empty((1, 0)))
+    apply_for(law)(t, x, np.zeros((1, 4)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                   law.params, paper_reference().program, paper_disturbance().program, u, zo,
+                   np.empty((1, 0)))
     assert np.allclose(u[0], mpc.moves(x[0], R, D)[:2], rtol=1e-10)
 
 

@@ -47,10 +47,11 @@ class Convergence:
 class Result:
     """One closed-loop run of one arm.
 
-    Arrays have time on axis 0: ``t (n,)``, ``x, x_d, e (n, 4)`` with ``e = x - x_d``,
-    ``u, d (n, 2)``; ``signals`` maps each controller signal name (e.g. ``K1``) to
-    ``(n,)``.  ``metrics`` holds the indexes integrated over every integration step
-    (``IAE``, ``ITAE``, ``ISE``, ``ITSE``, ``peak_error`` per state; ``effort``,
+    Arrays have time on axis 0: ``t (n,)``, ``x, x_d, e (n, 2 n_q)`` with ``e = x - x_d``
+    (states named by ``state_names``, interleaved ``[q1, q1dot, q2, ...]``),
+    ``u, d (n, n_u)`` (named by ``input_names``); ``signals`` maps each controller
+    signal name (e.g. ``K1``) to ``(n,)``.  ``metrics`` holds the indexes integrated over
+    every integration step (``IAE``, ``ITAE``, ``ISE``, ``ITSE``, ``peak_error`` per state; ``effort``,
     ``peak_u``, ``tv_u`` per joint), or ``None`` where the run diverged.  ``warnings``
     are what the controller found wrong with its own run, in words, and ``flags`` their
     short names (e.g. ``rules_never_fired``: a fuzzy scheduler none of whose rules fired).
@@ -71,10 +72,12 @@ class Result:
     timing: dict[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     flags: tuple[str, ...] = ()
+    state_names: tuple[str, ...] = ("q1", "q1dot", "q2", "q2dot")
+    input_names: tuple[str, ...] = ("u1", "u2")
 
     @property
     def e(self) -> np.ndarray:
-        """Tracking error ``x - x_d``, shape ``(n, 4)``."""
+        """Tracking error ``x - x_d``, shape ``(n, 2 n_q)``."""
         return self.x - self.x_d
 
     @property

@@ -19,6 +19,7 @@ kernel for one arm; the engine uses it for speed, and their ``step`` calls it to
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -50,22 +51,56 @@ class Controller(Protocol):
 
 @dataclass(frozen=True, eq=False)
 class CompiledLaw:
-    """A control law as a numba kernel for one arm.
+    """A control law as a numba kernel for one arm: what a controller hands the engine.
 
-    ``law_id`` names the kernel (:mod:`armbench._laws`); the kernel
-    ``law(t, x, xd, d, z, params, ref, dist, u, zout, sig)`` writes the torque into
-    ``u[0:2]``, ``dz/dt`` (continuous law) or the next state (``discrete``) into
-    ``zout`` and the recorded signals into ``sig``.  ``ref`` and ``dist`` are the
-    signal programs, for laws that look ahead (MPC preview); ``d`` is the current
-    disturbance, for laws that measure it.
+    ``kernel(t, x, xd, ad, d, z, params, ref, dist, u, zout, sig)`` writes the torque into
+    ``u`` (``n_u`` values), ``dz/dt`` (continuous law) or the next state (``discrete``)
+    into ``zout`` and the recorded signals into ``sig``.  It reads the state ``x`` and the
+    desired state ``xd`` (``2 n_q`` values, interleaved as ``[q1, q1dot, ...]``), the
+    reference's accelerations ``ad`` (``n_q``), the current disturbance ``d`` (for laws
+    that measure it), its state ``z`` and ``params``; ``ref`` and ``dist`` are the signal
+    programs, for laws that look ahead (MPC preview).  A kernel compiled with
+    ``_nrt=False`` (it allocates nothing) is inlined into a loop without reference
+    counting.
+
+    ``scalar`` is an optional form on scalars for the lane loop
+    (:mod:`armbench.engine.lanes`); ``layout`` names the blocks of ``params`` in order,
+    ``(name, length)``, declared once where the law is; ``n_q`` is the number of joints
+    the law is written for (``None``: any).
     """
 
-    law_id: int
+    kernel: Callable
     params: np.ndarray
     n_states: int = 0
     n_signals: int = 0
     discrete: bool = False
     z0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scalar: Callable | None = None
+    layout: tuple[tuple[str, int], ...] = ()
+    n_q: int | None = None
+
+    def __post_init__(self) -> None:
+        if not hasattr(self.kernel, "py_func"):
+            raise TypeError("CompiledLaw.kernel: must be a numba-compiled function (@njit)")
+        params = np.ascontiguousarray(self.params, dtype=np.float64).reshape(-1)
+        object.__setattr__(self, "params", params)
+        z0 = np.ascontiguousarray(self.z0, dtype=np.float64).reshape(-1)
+        object.__setattr__(self, "z0", z0)
+        if z0.size != self.n_states:
+            raise ValueError(f"CompiledLaw.z0: must have n_states = {self.n_states} values, "
+                             f"got {z0.size}")
+        if self.layout and sum(n for _, n in self.layout) != params.size:
+            raise ValueError(f"CompiledLaw.layout: covers {sum(n for _, n in self.layout)} "
+                             f"values, params has {params.size}")
+
+    def param(self, name: str) -> np.ndarray:
+        """The block ``name`` of ``params`` (by ``layout``)."""
+        o = 0
+        for n, k in self.layout:
+            if n == name:
+                return self.params[o:o + k]
+            o += k
+        raise KeyError(f"{name!r}: not in the law's layout ({', '.join(n for n, _ in self.layout)})")
 
 
 class ControllerBase:
@@ -101,22 +136,28 @@ class CompiledController(ControllerBase):
         law = self.compiled()
         return np.tile(law.z0, (batch, 1)).reshape(batch, law.n_states)
 
-    def _run(self, t, x, x_d, z, d=None, ref=None, dist=None):
+    def _run(self, t, x, x_d, z, d=None, ref=None, dist=None, a_d=None):
         law = self.compiled()
-        x = np.ascontiguousarray(x, dtype=float).reshape(-1, 4)
+        x = np.asarray(x, dtype=float)
+        nx = x.shape[-1]
+        nq = nx // 2
+        nu = getattr(self, "n_inputs", nq)
+        x = np.ascontiguousarray(x).reshape(-1, nx)
         b = x.shape[0]
-        xd = np.ascontiguousarray(np.broadcast_to(x_d, (b, 4)), dtype=float)
+        xd = np.ascontiguousarray(np.broadcast_to(x_d, (b, nx)), dtype=float)
+        ad = (np.zeros((b, nq)) if a_d is None
+              else np.ascontiguousarray(np.broadcast_to(a_d, (b, nq)), dtype=float))
         z = np.ascontiguousarray(z, dtype=float).reshape(b, law.n_states)
-        d = np.zeros((b, 2)) if d is None else np.ascontiguousarray(np.broadcast_to(d, (b, 2)))
+        d = np.zeros((b, nu)) if d is None else np.ascontiguousarray(np.broadcast_to(d, (b, nu)))
         empty = np.zeros((1, 9))
         ref = empty if ref is None else ref
         dist = empty if dist is None else dist
-        u = np.empty((b, 2))
+        u = np.empty((b, nu))
         zout = np.empty((b, law.n_states))
         sig = np.empty((b, law.n_signals))
-        from .._laws import apply_law
+        from ..engine.specialise import apply_for
 
-        apply_law(law.law_id, float(t), x, xd, d, z, law.params, ref, dist, u, zout, sig)
+        apply_for(law)(float(t), x, xd, ad, d, z, law.params, ref, dist, u, zout, sig)
         return u, zout, sig
 
     def step(self, t, x, x_d, z):

@@ -27,7 +27,7 @@ import numpy as np
 from ..plants.linearize import LinearModel, discretize, jacobian, paper_model
 from ..plants.two_link import TwoLinkArm
 from .base import CompiledController, CompiledLaw
-from .mpc_law import HEAD, hessian_and_gain, ltv_model, prediction
+from .mpc_law import HEAD, hessian_and_gain, ltv_model, mpc_law, prediction
 
 __all__ = ["MPC", "DEFAULT_Q", "DEFAULT_R"]
 
@@ -117,7 +117,8 @@ class MPC(CompiledController):
         kd = -K0 @ psi
         kc = -K0 @ cvec
         params = np.concatenate([head, kx.ravel(), kr.ravel(), kd.ravel(), kc])
-        self._law = CompiledLaw(3, params, n_states=2, n_signals=0, discrete=True, z0=np.zeros(2))
+        self._law = CompiledLaw(mpc_law, params, n_states=2, n_signals=0, discrete=True,
+                                z0=np.zeros(2), n_q=2)
 
     def compiled(self) -> CompiledLaw | None:
         return None if self.constrained else self._law

@@ -161,7 +161,7 @@ def ltv_model(x, u_prev, plant, ts):
 
 
 @njit(cache=True, error_model="numpy")
-def mpc_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+def mpc_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     ltv = p[0] > 0.5
     at_rest = p[0] > 1.5
     mode = int(p[1])

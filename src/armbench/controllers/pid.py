@@ -20,7 +20,7 @@ from numba import njit
 
 from .base import CompiledController, CompiledLaw
 
-__all__ = ["PID", "PIDGains", "pid_law", "pid_u"]
+__all__ = ["PID", "PIDGains", "layout", "pid_lane", "pid_law", "pid_u"]
 
 
 @dataclass(frozen=True)
@@ -72,50 +72,77 @@ def pid_u(p, x0, x2, r0, r2, z0, z1, z2, z3):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
-def pid_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
-    """``z = [I1, f1, I2, f2]``; ``p = [kp, ki, kd, n] * 2 + [umax1, umax2]`` (by :func:`pid_u`)."""
-    u0, u1, d0, d1, d2, d3 = pid_u(p, x[0], x[2], xd[0], xd[2], z[0], z[1], z[2], z[3])
-    u[0] = u0
-    u[1] = u1
-    zout[0] = d0
-    zout[1] = d1
-    zout[2] = d2
-    zout[3] = d3
+def pid_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    """One PID per joint: ``z = [I1, f1, I2, f2, ...]``; ``p = [kp, ki, kd, n]`` per joint,
+    then ``umax`` per joint (:data:`LAYOUT`; as :func:`pid_u` for two joints)."""
+    nq = u.shape[0]
+    for j in range(nq):
+        v, di, df = _joint(xd[2 * j] - x[2 * j], p[4 * j], p[4 * j + 1], p[4 * j + 2],
+                           p[4 * j + 3], p[4 * nq + j], z[2 * j], z[2 * j + 1])
+        u[j] = v
+        zout[2 * j] = di
+        zout[2 * j + 1] = df
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pid_lane(p, t, x0, x1, x2, x3, r0, r1, r2, r3, z0, z1, z2, z3):
+    """:func:`pid_law` of two joints on scalars, for the lane loop."""
+    return pid_u(p, x0, x2, r0, r2, z0, z1, z2, z3)
+
+
+def layout(n_joints: int) -> tuple[tuple[str, int], ...]:
+    """The parameter layout of :func:`pid_law` for ``n_joints`` joints."""
+    return tuple((f"joint{j + 1}", 4) for j in range(n_joints)) + (("u_max", n_joints),)
 
 
 class PID(CompiledController):
-    """Two independent joint PIDs; defaults are the paper's gains, continuous, no limits.
+    """One independent PID per joint; defaults are the paper's gains, continuous, no limits.
 
     Parameters
     ----------
     joint1, joint2:
-        Gains of each joint.
+        Gains of each joint of a two-joint arm.
     sample_time:
         ``0`` for the continuous block (default), else the sample time in s.
     u_max:
         Output limits per joint (N*m); ``inf`` for none.
+    joints:
+        The gains of every joint, for an arm of any number of joints (in place of
+        ``joint1``, ``joint2``).
     """
 
-    n_states = 4
     signal_names = ()
 
     def __init__(self, joint1: PIDGains = PAPER_GAINS[0], joint2: PIDGains = PAPER_GAINS[1],
-                 sample_time: float = 0.0, u_max=(math.inf, math.inf), name: str = "pid") -> None:
+                 sample_time: float = 0.0, u_max=(math.inf, math.inf), name: str = "pid",
+                 *, joints: tuple[PIDGains, ...] | None = None) -> None:
         if not (sample_time >= 0 and math.isfinite(sample_time)):
             raise ValueError(f"pid.sample_time: must be >= 0 s, got {sample_time}")
-        um = np.broadcast_to(np.asarray(u_max, dtype=float), (2,))
+        gains = tuple(joints) if joints is not None else (joint1, joint2)
+        if not gains or not all(isinstance(g, PIDGains) for g in gains):
+            raise ValueError("pid.joints: must be one PIDGains per joint")
+        nq = len(gains)
+        um = np.asarray(u_max, dtype=float)
+        if um.ndim == 0 or um.size == 1:
+            um = np.full(nq, float(um.reshape(-1)[0]))
+        if um.shape != (nq,):
+            raise ValueError(f"pid.u_max: must have one limit per joint ({nq}), got {um.size}")
         if np.any(~(um > 0)):
-            raise ValueError(f"pid.u_max: limits must be > 0 N*m, got {u_max}")
-        self.gains = (joint1, joint2)
+            raise ValueError(f"pid.u_max: limits must be > 0 N*m, got {list(um)}")
+        self.gains = gains
+        self.n_q = nq
+        self.n_inputs = nq
+        self.n_states = 2 * nq
         self.sample_time = float(sample_time)
         self.discrete = False
-        self.u_max = (float(um[0]), float(um[1]))
+        self.u_max = tuple(float(v) for v in um)
         self.name = name
         params = []
         for g in self.gains:
             params += [g.kp, g.ki, g.kd, g.n]
-        self._law = CompiledLaw(1, np.array(params + list(self.u_max)), n_states=4,
-                                n_signals=0, discrete=False, z0=np.zeros(4))
+        self._law = CompiledLaw(pid_law, np.array(params + list(self.u_max)), n_states=2 * nq,
+                                n_signals=0, discrete=False, z0=np.zeros(2 * nq),
+                                scalar=pid_lane if nq == 2 else None, layout=layout(nq), n_q=nq)
 
     def compiled(self) -> CompiledLaw:
         return self._law

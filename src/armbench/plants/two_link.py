@@ -17,8 +17,10 @@ from dataclasses import astuple, dataclass, fields
 import numpy as np
 from numba import njit
 
-__all__ = ["N_PARAMS", "TwoLinkArm", "TwoLinkParams", "accel", "cos_sin_near", "cos_sin_step",
-           "xdot_kernel", "xdot_trig"]
+from .base import AuxHint, PlantKernel, joint_names
+
+__all__ = ["KERNEL", "N_PARAMS", "TwoLinkArm", "TwoLinkParams", "accel", "cos_sin_near",
+           "cos_sin_step", "xdot", "xdot_kernel", "xdot_trig"]
 
 #: Length of the packed parameter vector: p1..p4, fv1, fv2, fc1, fc2, friction_eps.
 N_PARAMS = 9
@@ -148,6 +150,50 @@ def xdot_trig(x, c, s, u0, u1, d0, d1, p, out):
     out[3] = a2
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def xdot(x, u, d, p, w, out):
+    """The plant protocol's kernel (:class:`armbench.plants.base.PlantKernel`): ``u`` and
+    ``d`` as arrays, no work buffer (by :func:`xdot_trig`)."""
+    xdot_trig(x, math.cos(x[2]), math.sin(x[2]), u[0], u[1], d[0], d[1], p, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def aux_start(x):
+    """The step's shared values: ``cos(q2), sin(q2)``."""
+    return math.cos(x[2]), math.sin(x[2])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def aux_near(aux, x, xs):
+    """``cos, sin`` of a stage's ``q2`` from the step's (by :func:`cos_sin_near`)."""
+    return cos_sin_near(aux[0], aux[1], x[2], xs[2])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def xdot_aux(x, aux, u, d, p, w, out):
+    """:func:`xdot` given the step's shared values."""
+    xdot_trig(x, aux[0], aux[1], u[0], u[1], d[0], d[1], p, out)
+
+
+@dataclass(frozen=True, eq=False)
+class LaneForm:
+    """The arm on scalars, for the lane loop (:mod:`armbench.engine.lanes`): its
+    :func:`accel` and the sin/cos updates; it applies where friction is ``sign()``."""
+
+    accel: object
+    near: object
+    step: object
+
+    @staticmethod
+    def applies(packed: np.ndarray) -> bool:
+        return bool(np.all(packed[:, 8] == 0.0))
+
+
+KERNEL = PlantKernel(xdot, n_q=2, n_u=2, n_params=N_PARAMS, n_work=0,
+                     aux=AuxHint(aux_start, aux_near, xdot_aux),
+                     lane=LaneForm(accel, cos_sin_near, cos_sin_step))
+
+
 @njit(cache=True, error_model="numpy")
 def _dynamics_batch(x, u, d, p, out):
     tmp = np.empty(4)
@@ -170,6 +216,12 @@ class TwoLinkArm:
 
     n_states = 4
     n_inputs = 2
+    n_q = 2
+    n_u = 2
+    state_names = joint_names(2)
+    input_names = ("u1", "u2")
+    kernel = KERNEL
+    type_name = "two_link"
 
     def __init__(self, params: TwoLinkParams | None = None, friction_eps: float = 0.0) -> None:
         if not (friction_eps >= 0.0 and math.isfinite(friction_eps)):

@@ -1,7 +1,8 @@
-"""Composable two-channel signals (one channel per joint).
+"""Composable signals, one channel per joint.
 
 A :class:`Signal` is immutable; ``a + b`` sums two signals, ``s.window(t0, t1)`` keeps
-it on ``[t0, t1)`` only and ``s.scale(k1, k2)`` scales each channel.  Every signal
+it on ``[t0, t1)`` only and ``s.scale(k1, k2, ...)`` scales each joint's channel.  A term
+given one value for every joint stays on every channel, however many the plant has.  Every signal
 compiles to a program (:mod:`armbench.signals.program`) that numpy code and the
 compiled simulation loop evaluate alike.
 """
@@ -48,28 +49,46 @@ class Signal:
             out.append(tuple(r))
         return Signal(tuple(out))
 
-    def scale(self, k1: float, k2: float) -> Signal:
-        """Each joint's channel multiplied by its factor."""
-        k = (k1, k2)
+    def scale(self, *k: float) -> Signal:
+        """Each joint's channel multiplied by its factor (one factor per joint)."""
+        if not k:
+            raise ValueError("scale: give one factor per joint")
         out = []
         for row in self.terms:
-            r = list(row)
-            r[_p.GAIN] *= k[int(r[_p.CHANNEL])]
-            out.append(tuple(r))
+            ch = int(row[_p.CHANNEL])
+            if ch >= len(k):
+                raise ValueError(f"scale: {len(k)} factors for a signal on joint {ch + 1}")
+            for j in ([ch] if ch >= 0 else range(len(k))):
+                r = list(row)
+                r[_p.CHANNEL] = float(j)
+                r[_p.GAIN] *= k[j]
+                out.append(tuple(r))
         return Signal(tuple(out))
 
-    def __call__(self, t) -> np.ndarray:
-        """Values at times ``t``, shape ``(..., 2)``."""
-        return _p.evaluate(self.program, t)[0]
+    @property
+    def n_channels(self) -> int:
+        """The joints this signal needs (0 where every term is on every joint)."""
+        return _p.channels(self.program)
 
-    def derivative(self, t) -> np.ndarray:
-        """Time derivatives at times ``t``, shape ``(..., 2)``."""
-        return _p.evaluate(self.program, t)[1]
+    def __call__(self, t, n_joints: int = 2) -> np.ndarray:
+        """Values at times ``t``, shape ``(..., n_joints)``."""
+        return _p.evaluate(self.program, t, n_joints)[0]
 
-    def state(self, t) -> np.ndarray:
-        """As a desired state ``[q1d, q1d', q2d, q2d']``, shape ``(..., 4)``."""
-        v, d = _p.evaluate(self.program, t)
-        return np.stack([v[..., 0], d[..., 0], v[..., 1], d[..., 1]], -1)
+    def derivative(self, t, n_joints: int = 2) -> np.ndarray:
+        """Time derivatives at times ``t``, shape ``(..., n_joints)``."""
+        return _p.evaluate(self.program, t, n_joints)[1]
+
+    def second_derivative(self, t, n_joints: int = 2) -> np.ndarray:
+        """Second time derivatives at times ``t``, shape ``(..., n_joints)``."""
+        return _p.evaluate(self.program, t, n_joints)[2]
+
+    def state(self, t, n_joints: int = 2) -> np.ndarray:
+        """As a desired state ``[q1d, q1d', q2d, q2d', ...]``, shape ``(..., 2 n_joints)``."""
+        v, d, _ = _p.evaluate(self.program, t, n_joints)
+        out = np.empty(v.shape[:-1] + (2 * n_joints,))
+        out[..., 0::2] = v
+        out[..., 1::2] = d
+        return out
 
 
 def term(kind: int, channel: int, a=0.0, b=0.0, c=0.0, d=0.0) -> tuple[float, ...]:

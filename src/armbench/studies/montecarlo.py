@@ -381,15 +381,15 @@ def _run_local(pl, store, todo, done, tick, threads: int) -> None:
 
 def warm_worker(scenario: dict) -> None:
     """Load the compiled kernels and build the scenario's controllers (tables included)."""
-    from .. import _kernel
+    from ..engine.specialise import warm
 
     sc = Scenario.from_dict(scenario)
+    plant = sc.plant.build()
     for c in sc.controllers:
-        law = c.build(sc.plant.build()).compiled()
+        law = c.build(plant).compiled()
         if law is None:            # a controller called from Python: nothing to load
             continue
-        _kernel.kernel_for(law.law_id)
-        _kernel.lane_kernel_for(law.law_id)
+        warm(plant.kernel, law)
 
 
 class ClusterError(RuntimeError):

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..base import CompiledController, CompiledLaw
 from .fis import read_fis
+from .law import fuzzy_law, fuzzy_table_lane, fuzzy_table_law
 from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
 from .table import build_table
@@ -76,14 +77,20 @@ class FuzzyGainScheduler(CompiledController):
                 raise ValueError("fuzzy.inference: 'table' needs two systems of two inputs")
             self.tables = tuple(build_table(s, table_points) for s in systems)
             t1, t2 = (t.packed for t in self.tables)
-            self._law = CompiledLaw(4, np.concatenate([[on, float(t1.size)], t1, t2]),
-                                    n_states=0, n_signals=3)
+            self._law = CompiledLaw(fuzzy_table_law, np.concatenate([[on, float(t1.size)], t1, t2]),
+                                    n_states=0, n_signals=3, scalar=fuzzy_table_lane,
+                                    layout=(("schedule_on", 1), ("table1_size", 1),
+                                            ("table1", t1.size), ("table2", t2.size)), n_q=2)
             return
         self.tables = ()
         parts = [np.array([on, float(len(systems))])]
         for s in systems:
             parts += [np.array([float(s.packed.size)]), s.packed]
-        self._law = CompiledLaw(2, np.concatenate(parts), n_states=0, n_signals=3)
+        lay = [("schedule_on", 1), ("n_systems", 1)]
+        for i, sy in enumerate(systems):
+            lay += [(f"system{i + 1}_size", 1), (f"system{i + 1}", sy.packed.size)]
+        self._law = CompiledLaw(fuzzy_law, np.concatenate(parts), n_states=0, n_signals=3,
+                                layout=tuple(lay), n_q=2)
 
     @classmethod
     def from_design(cls, design: FuzzyDesign = DEFAULT_DESIGN, **kw) -> FuzzyGainScheduler:

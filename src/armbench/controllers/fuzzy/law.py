@@ -17,7 +17,7 @@ from .table import table_eval, table_nofire
 
 
 @njit(cache=True, error_model="numpy")
-def fuzzy_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+def fuzzy_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     on_error = p[0] > 0.5
     nsys = int(p[1])
     s = np.empty(4)
@@ -68,8 +68,15 @@ def fuzzy_table_u(p, x0, x1, x2, x3, r0, r1, r2, r3):
     return -k1 * (x0 - r0), -k3 * (x2 - r2), k1, k3
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def fuzzy_table_lane(p, t, x0, x1, x2, x3, r0, r1, r2, r3, z0, z1, z2, z3):
+    """:func:`fuzzy_table_law` on scalars, for the lane loop."""
+    u0, u1, _k1, _k3 = fuzzy_table_u(p, x0, x1, x2, x3, r0, r1, r2, r3)
+    return u0, u1, 0.0, 0.0, 0.0, 0.0
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
-def fuzzy_table_law(t, x, xd, d, z, p, ref, dist, u, zout, sig):
+def fuzzy_table_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     """Eq. (8) with each scheduler read from its lookup table (:mod:`.table`), by
     :func:`fuzzy_table_u`; signals ``K1``, ``K3`` and the no-fire mask."""
     u0, u1, k1, k3 = fuzzy_table_u(p, x[0], x[1], x[2], x[3], xd[0], xd[1], xd[2], xd[3])

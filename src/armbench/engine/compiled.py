@@ -1,0 +1,112 @@
+"""Running a compiled law on a plant kernel: the buffers, the choice of loop, the timing."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import lanes as _lanes
+from . import loop as _loop
+from .specialise import apply_for, lanes_for, loop_for
+
+__all__ = ["LANE_GROUP", "Raw", "run_compiled", "time_law"]
+
+#: Arms per call of the lane loop: its buffers (about 0.5 kB per arm) then stay in the
+#: processor's cache.
+LANE_GROUP = 512
+
+
+@dataclass
+class Raw:
+    """What one loop run returns, before statuses and metrics are named."""
+
+    t: np.ndarray
+    x: np.ndarray        # (B, R, NX)
+    xd: np.ndarray       # (R, NX)
+    u: np.ndarray        # (B, R, NU)
+    d: np.ndarray        # (Bd, R, NU)
+    s: np.ndarray        # (B, R, nsig)
+    metrics: np.ndarray  # (B, n_metrics)
+    status: np.ndarray   # (B,)
+    t_div: np.ndarray    # (B,)
+    controller_step_s: float
+
+
+def lanes_apply(plant, law, mode: int, p: np.ndarray, enabled: bool) -> bool:
+    """Whether the lane loop can run this pair: a continuous law with a scalar form and at
+    most four states, on a plant with a lane form that applies to these parameters."""
+    return (enabled and law.scalar is not None and plant.lane is not None
+            and mode == _loop.CONTINUOUS and law.n_states <= _lanes.LANE_ROWS - 4
+            and plant.lane.applies(p))
+
+
+def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound,
+                 lanes: bool = True, t0: float = 0.0, z0: np.ndarray | None = None) -> Raw:
+    """Integrate the arms ``x0 (B, NX)`` with parameters ``p (B, n_params)`` under ``law``
+    (its state starting at ``law.z0``, or at ``z0 (B, n_states)``)."""
+    nb = x0.shape[0]
+    nx, nu = plant.n_x, plant.n_u
+    nr = n // rec_every + (1 if n % rec_every == 0 else 2)
+    t_rec = np.empty(nr)
+    x_rec = np.full((nb, nr, nx), np.nan)     # nan after a divergence
+    xd_rec = np.zeros((nr, nx))
+    u_rec = np.full((nb, nr, nu), np.nan)
+    d_rec = np.zeros((dist.shape[0], nr, nu))
+    s_rec = np.full((nb, nr, law.n_signals), np.nan)
+    metrics = np.zeros((nb, _loop.n_metrics(nx, nu)))
+    status = np.zeros(nb, dtype=np.int64)
+    t_div = np.zeros(nb)
+    if z0 is None:
+        z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
+    fn = lanes_for(plant, law) if lanes_apply(plant, law, mode, p, lanes) else None
+    if fn is not None:
+        # groups of arms small enough for the processor's cache, each run over all steps
+        stride = _lanes.lane_offsets(plant.n_params, metrics.shape[1])["LANE_STRIDE"]
+        ws = _lanes.lane_workspace(min(nb, LANE_GROUP), law.n_signals, stride)
+        ir = nr
+        for g in range(0, nb, LANE_GROUP):
+            sl = slice(g, min(nb, g + LANE_GROUP))
+            ds = sl if dist.shape[0] > 1 else slice(0, 1)
+            ir = fn(law.params, law.n_states, law.n_signals, x0[sl], z0[sl], p[sl], ref,
+                    dist[ds], t0, h, n, rec_every, bound, t_rec, x_rec[sl], xd_rec, u_rec[sl],
+                    d_rec[ds], s_rec[sl], metrics[sl], status[sl], t_div[sl], *ws)
+    else:
+        ws = _loop.workspace(nb, law.n_states, law.n_signals, p.shape[1], plant.n_q, nu,
+                             plant.n_work)
+        ir = loop_for(plant, law)(law.params, law.n_states, law.n_signals, mode, sps, ts, x0, z0,
+                                  p, ref, dist, t0, h, n, rec_every, bound, t_rec, x_rec, xd_rec,
+                                  u_rec, d_rec, s_rec, metrics, status, t_div, ws)
+    if ir != nr:
+        raise RuntimeError(f"the loop recorded {ir} instants, {nr} expected")
+    return Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
+
+
+def time_law(plant, law, raw: Raw, ref, dist, reps: int = 256) -> float:
+    """Seconds per evaluation of a compiled law, on states taken from a run."""
+    good = np.flatnonzero(np.all(np.isfinite(raw.x[0]), axis=1))
+    if raw.status[0] != _loop.OK:
+        good = good[raw.t[good] < raw.t_div[0] - 0.05]
+    if good.size == 0:
+        return math.nan
+    idx = good[np.linspace(0, good.size - 1, reps).astype(int)]
+    x = np.ascontiguousarray(raw.x[0, idx])
+    xd = np.ascontiguousarray(raw.xd[idx])
+    ad = np.zeros((reps, plant.n_q))
+    d = np.ascontiguousarray(raw.d[0, idx])
+    z = np.ascontiguousarray(np.tile(law.z0, (reps, 1)).reshape(reps, law.n_states))
+    u = np.empty((reps, plant.n_u))
+    zo = np.empty((reps, law.n_states))
+    sg = np.empty((reps, law.n_signals))
+    fn = apply_for(law)
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        try:
+            fn(0.0, x, xd, ad, d, z, law.params, ref, dist[0], u, zo, sg)
+        except Exception:  # a law that cannot be evaluated on these states
+            return math.nan
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best

@@ -1,0 +1,302 @@
+"""The arm-by-arm compiled loop (fixed-step classic RK4, Simulink ode4), as a template.
+
+The functions here are plain Python: :mod:`armbench.engine.specialise` copies them,
+unchanged, into one module per (plant, law) pair, where the names in capitals and
+the hooks below are bound, and compiles them there.  Time is the outer loop, arms the
+inner one; signals shared by all arms are evaluated once per stage time.  Modes:
+
+* ``CONTINUOUS``: the law is evaluated at every RK4 stage and its state ``z`` is
+  integrated with the plant (``zout`` is ``dz/dt``).
+* ``SAMPLED``: a continuous law evaluated every ``sps`` steps, output held
+  (zero-order hold), its state advanced by forward Euler over the sample time.
+* ``DISCRETE``: a discrete law evaluated every ``sps`` steps (``zout`` is the next
+  state), output held.
+
+Metrics are accumulated on the fly over every step (trapezoidal rule), so a run needs
+no stored trajectory to be scored; trajectories are recorded every ``rec_every``
+steps for plots.
+
+Bound in each generated copy (placeholders here):
+
+* sizes ``NQ`` (joints), ``NX = 2 NQ`` (states), ``NU`` (inputs, and disturbance
+  channels) and the metric offsets of :func:`metric_layout` (``M_IAE`` ...);
+* ``_LAW(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig)``, the control law;
+* the plant's ``_AUX0(x) -> aux`` at a step's start, ``_AUXS(aux, x, xs) -> aux`` at a
+  stage and ``_XDOT(x, aux, u, d, p, w, out)`` (:class:`armbench.plants.base.AuxHint`;
+  for plants without one, hooks that compute nothing and call the plain ``xdot``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..signals.program import signal_eval, signal_eval2
+
+CONTINUOUS, SAMPLED, DISCRETE = 0, 1, 2
+OK, DIVERGED = 0, 1
+
+NQ = NX = NU = 0                                       # sizes, bound per copy
+M_IAE = M_ITAE = M_ISE = M_ITSE = M_PEAK_E = M_EFFORT = M_PEAK_U = M_TV_U = 0
+_LAW = _AUX0 = _AUXS = _XDOT = _PLANT_XDOT = None      # functions, bound per copy
+
+#: Per state (``NX`` columns each), then per input (``NU`` columns each).
+STATE_METRICS = ("IAE", "ITAE", "ISE", "ITSE", "peak_error")
+INPUT_METRICS = ("effort", "peak_u", "tv_u")
+
+
+def metric_layout(nx: int, nu: int) -> dict[str, tuple[int, int]]:
+    """Metric name -> ``(first column, count)`` in the metrics array of a run."""
+    out, o = {}, 0
+    for name in STATE_METRICS:
+        out[name] = (o, nx)
+        o += nx
+    for name in INPUT_METRICS:
+        out[name] = (o, nu)
+        o += nu
+    return out
+
+
+def n_metrics(nx: int, nu: int) -> int:
+    return (len(STATE_METRICS)) * nx + len(INPUT_METRICS) * nu
+
+
+def no_aux_start(x):
+    """The plain plant's step values: none."""
+    return 0.0
+
+
+def no_aux_near(aux, x, xs):
+    return 0.0
+
+
+def plain_xdot(x, aux, u, d, p, w, out):
+    """The plain plant's derivative behind the hook that takes the step's values."""
+    _PLANT_XDOT(x, u, d, p, w, out)
+
+
+def accumulate(m, b, t, w, e, ua, up, first):
+    """Add one step to the running metrics of arm ``b`` (row ``m[b]``)."""
+    for i in range(NX):
+        a = abs(e[i])
+        m[b, M_IAE + i] += w * a
+        m[b, M_ITAE + i] += w * t * a
+        m[b, M_ISE + i] += w * a * a
+        m[b, M_ITSE + i] += w * t * a * a
+        if a > m[b, M_PEAK_E + i]:
+            m[b, M_PEAK_E + i] = a
+    for j in range(NU):
+        m[b, M_EFFORT + j] += w * ua[j] * ua[j]
+        if abs(ua[j]) > m[b, M_PEAK_U + j]:
+            m[b, M_PEAK_U + j] = abs(ua[j])
+        if not first:
+            m[b, M_TV_U + j] += abs(ua[j] - up[b, j])
+
+
+def ref_state(ref, t, out, acc, v, dv):
+    """The reference as a desired state ``out`` (interleaved) and its accelerations."""
+    signal_eval2(ref, t, v, dv, acc)
+    for j in range(NQ):
+        out[2 * j] = v[j]
+        out[2 * j + 1] = dv[j]
+
+
+def workspace(nb: int, nz: int, nsig: int, npar: int, nq: int, nu: int, nwork: int) -> tuple:
+    """The buffers :func:`run_batch` works on, for ``nb`` arms."""
+    z = np.zeros
+    nx = 2 * nq
+    nzb, nsb = max(nz, 1), max(nsig, 1)
+    return (z((nb, nx + nz)), z((nb, nu)), z((nb, nu)), z((nb, nsb)), z((nb, nu)),
+            z(nx), z(nzb), z(nx), z(nzb), z(nx), z(nx), z(nx), z(nq), z(nq), z(nq),
+            z(nu), z(nu), z(nu), z(nq), z(nq), z(nu),
+            z((4, nx + nz)), z(nx), z(nq), z(nu), z(nu), z(nu), z(nzb), z(nsb), z(nx), z(nx),
+            z(npar), z(max(nwork, 1)))
+
+
+def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps, rec_every,
+              bound, t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, ws):
+    """Integrate ``B`` arms over ``n_steps`` steps of size ``h``; see the module docstring.
+
+    Shapes: ``x0 (B, NX)``, ``z0 (B, nz)``, ``p (B, n_params)``, ``ref (n, 9)``,
+    ``dist (Bd, n, 9)`` with ``Bd`` 1 (shared) or ``B``; outputs ``x_rec (B, R, NX)``,
+    ``xd_rec (R, NX)``, ``u_rec (B, R, NU)``, ``d_rec (Bd, R, NU)``, ``s_rec (B, R, nsig)``,
+    ``metrics (B, n_metrics)``, ``status (B,)`` and ``t_div (B,)``.
+
+    ``ws`` is the work space from :func:`workspace`.  The inner loop works on these
+    preallocated one-arm buffers (no array is made per step), so the loop allocates
+    nothing and, for a law that allocates nothing, compiles without reference counting.
+    """
+    nb = x0.shape[0]
+    shared_d = dist.shape[0] == 1
+    ny = NX + nz if mode == CONTINUOUS else NX
+    (y, uh, up, sh, dend, xa, za, xs, zs, xd0, xd1, xd2, ad0, ad1, ad2, dd0, dd1, dd2,
+     v, dv, dvd, ks, xdt, adt, ddt, u, ua, zo, sg, e, xdot, pb, pw) = ws
+    for b in range(nb):
+        for i in range(NX):
+            y[b, i] = x0[b, i]
+        for c in range(nz):
+            y[b, NX + c] = z0[b, c]
+        status[b] = OK
+        t_div[b] = math.nan
+        for c in range(metrics.shape[1]):
+            metrics[b, c] = 0.0
+    dist0 = dist[0]
+    distb = dist0
+    # signals at the end of a step are those at the start of the next one (dend: per arm)
+    ref_state(ref, t0, xd2, ad2, v, dv)
+    if shared_d:
+        signal_eval(dist0, t0, dd2, dvd, False)
+    else:
+        for b in range(nb):
+            signal_eval(dist[b], t0, dd0, dvd, False)
+            for j in range(NU):
+                dend[b, j] = dd0[j]
+    ir = 0
+    for k in range(n_steps + 1):
+        t = t0 + k * h
+        tn = t0 + (k + 1) * h
+        last = k == n_steps
+        for i in range(NX):
+            xd0[i] = xd2[i]
+        for j in range(NQ):
+            ad0[j] = ad2[j]
+        if not last:
+            ref_state(ref, t + 0.5 * h, xd1, ad1, v, dv)
+            ref_state(ref, tn, xd2, ad2, v, dv)
+        if shared_d:
+            for j in range(NU):
+                dd0[j] = dd2[j]
+            if not last:
+                signal_eval(dist0, t + 0.5 * h, dd1, dvd, False)
+                signal_eval(dist0, tn, dd2, dvd, False)
+        rec = (k % rec_every == 0) or last
+        if rec:
+            t_rec[ir] = t
+            for i in range(NX):
+                xd_rec[ir, i] = xd0[i]
+            if shared_d:
+                for j in range(NU):
+                    d_rec[0, ir, j] = dd0[j]
+        sample = mode != CONTINUOUS and k % sps == 0 and not last
+        w = h if (k > 0 and not last) else 0.5 * h
+        for b in range(nb):
+            if status[b] != OK:
+                continue
+            for i in range(p.shape[1]):
+                pb[i] = p[b, i]
+            for i in range(NX):
+                xa[i] = y[b, i]
+            for c in range(nz):
+                za[c] = y[b, NX + c]
+            if not shared_d:
+                distb = dist[b]
+                for j in range(NU):
+                    dd0[j] = dend[b, j]
+                if not last:
+                    signal_eval(distb, t + 0.5 * h, dd1, dvd, False)
+                    signal_eval(distb, tn, dd2, dvd, False)
+                    for j in range(NU):
+                        dend[b, j] = dd2[j]
+            # output at the major step t
+            if mode == CONTINUOUS or sample:
+                _LAW(t, xa, xd0, ad0, dd0, za, cp, ref, distb, u, zo, sg)
+                for j in range(NU):
+                    uh[b, j] = u[j]
+                for c in range(nsig):
+                    sh[b, c] = sg[c]
+                if mode == CONTINUOUS:
+                    for c in range(nz):
+                        ks[0, NX + c] = zo[c]
+                else:
+                    for c in range(nz):
+                        if mode == SAMPLED:
+                            za[c] += ts * zo[c]
+                        else:
+                            za[c] = zo[c]
+                        y[b, NX + c] = za[c]
+            finite = True
+            for j in range(NU):
+                ua[j] = uh[b, j]
+                finite = finite and math.isfinite(ua[j])
+            if not finite:
+                status[b] = DIVERGED
+                t_div[b] = t
+                continue
+            for i in range(NX):
+                e[i] = xa[i] - xd0[i]
+            accumulate(metrics, b, t, w, e, ua, up, k == 0)
+            for j in range(NU):
+                up[b, j] = ua[j]
+            if rec:
+                for i in range(NX):
+                    x_rec[b, ir, i] = xa[i]
+                for j in range(NU):
+                    u_rec[b, ir, j] = ua[j]
+                if not shared_d:
+                    for j in range(NU):
+                        d_rec[b, ir, j] = dd0[j]
+                for c in range(nsig):
+                    s_rec[b, ir, c] = sh[b, c]
+            if last:
+                continue
+            # --- one RK4 step (stages written out: no helper with array arguments
+            # in the hot loop, which numba's reference counting makes slow) ------
+            aux = _AUX0(xa)
+            _XDOT(xa, aux, ua, dd0, pb, pw, xdot)
+            for i in range(NX):
+                ks[0, i] = xdot[i]
+            for s in range(3):
+                frac = 0.5 if s < 2 else 1.0
+                for i in range(NX):
+                    xs[i] = xa[i] + frac * h * ks[s, i]
+                    xdt[i] = xd1[i] if s < 2 else xd2[i]
+                for j in range(NQ):
+                    adt[j] = ad1[j] if s < 2 else ad2[j]
+                for j in range(NU):
+                    ddt[j] = dd1[j] if s < 2 else dd2[j]
+                auxs = _AUXS(aux, xa, xs)
+                if mode == CONTINUOUS:
+                    for c in range(nz):
+                        zs[c] = za[c] + frac * h * ks[s, NX + c]
+                    _LAW(t + 0.5 * h if s < 2 else tn, xs, xdt, adt, ddt, zs, cp, ref, distb,
+                         u, zo, sg)
+                    for c in range(nz):
+                        ks[s + 1, NX + c] = zo[c]
+                    _XDOT(xs, auxs, u, ddt, pb, pw, xdot)
+                else:
+                    _XDOT(xs, auxs, ua, ddt, pb, pw, xdot)
+                for i in range(NX):
+                    ks[s + 1, i] = xdot[i]
+            bad = False
+            for i in range(ny):
+                val = y[b, i] + h / 6.0 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
+                y[b, i] = val
+                if not (abs(val) <= bound):
+                    bad = True
+            if bad:
+                status[b] = DIVERGED
+                t_div[b] = t + h
+        if rec:
+            ir += 1
+    return ir
+
+
+def apply_law(t, x, xd, ad, d, z, params, ref, dist, u, zout, sig):
+    """Evaluate the law for each arm of a batch (rows of every array but ``params``)."""
+    for i in range(x.shape[0]):
+        _LAW(t, x[i], xd[i], ad[i], d[i], z[i], params, ref, dist, u[i], zout[i], sig[i])
+
+
+def xdot_batch(x, u, d, p, w, out):
+    """The plant's derivative for each arm of a batch (rows of every array but ``w``)."""
+    for i in range(x.shape[0]):
+        _XDOT(x[i], _AUX0(x[i]), u[i], d[i], p[i], w, out[i])
+
+
+#: The functions each generated loop module holds, in order.
+LOOP_TEMPLATES = (accumulate, ref_state, run_batch)
+#: The hooks of a plant without an aux hint (:class:`armbench.plants.base.AuxHint`).
+PLAIN_PLANT = (no_aux_start, no_aux_near, plain_xdot)
+LAW_TEMPLATES = (apply_law,)
+PLANT_TEMPLATES = (xdot_batch,)
