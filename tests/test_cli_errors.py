@@ -85,7 +85,7 @@ def test_python_api_errors_name_the_argument():
         ab.simulate(None, ab.PID(), t_final=0.01, x0=[0, 0, 1])
     with pytest.raises(ValueError, match="record_dt: must be a number > 0 s or None"):
         ab.simulate(None, ab.PID(), t_final=0.01, record_dt=-1.0)
-    with pytest.raises(ValueError, match="plants: must be a TwoLinkArm"):
+    with pytest.raises(ValueError, match="plants: must be a plant"):
         ab.simulate_batch("arm", ab.PID(), t_final=0.01)
     with pytest.raises(ValueError, match="controller: must follow the Controller protocol"):
         ab.simulate(None, "pid", t_final=0.01)
@@ -148,13 +148,20 @@ def test_byte_order_mark_help_and_version(tmp_path):
     assert code == 0 and out.strip() == ab.__version__
 
 
-def test_paper_checks_controller_types(tmp_path):
+def test_paper_maps_controllers_to_the_paper_by_type(tmp_path):
+    import json
+
     scen = tmp_path / "s.toml"
-    scen.write_text('name = "swap"\n[[controllers]]\nname = "fuzzy"\ntype = "pid"\n'
-                    '[[controllers]]\nname = "pid"\ntype = "fuzzy"\n[[controllers]]\nname = "mpc"\n'
-                    'type = "mpc"\n')
-    _one_line_exit_2(*cli_main("paper", "--scenario", scen, "--out", tmp_path / "o")[::2],
-                     "controller 'fuzzy' must be of type 'fuzzy'")
+    scen.write_text('name = "swap"\nt_final = 1.0\n[integrator]\nmethod = "rk4"\n'
+                    'check = false\n[[controllers]]\nname = "fuzzy"\ntype = "pid"\n'
+                    '[[controllers]]\nname = "pid"\ntype = "fuzzy"\n')
+    code, out, err = cli_main("paper", "--scenario", scen, "--out", tmp_path / "o",
+                              "--robustness-samples", "0", "--no-figures")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert doc["paper_roles"] == {"fuzzy": "pid", "pid": "fuzzy"}
+    assert "no controller of type mpc" in json.dumps(doc["paper_left_out"])
+    assert "fuzzy (pid)" in out and "left out:" in out
 
 
 def test_montecarlo_limits(tmp_path):

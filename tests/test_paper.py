@@ -83,7 +83,9 @@ def test_numbers_agree_across_outputs(study):
 def test_report_is_self_contained(study):
     _, out, _ = study
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 13
+    pngs = list((out / "figures").rglob("*.png"))   # the paper's 13 and the comparison's
+    assert len(list((out / "figures").glob("*.png"))) == 13
+    assert html.count("data:image/png;base64,") == len(pngs) > 13
     assert not re.search(r'(src|href)="(http|//|figures/)', html)
 
 

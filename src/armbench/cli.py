@@ -61,8 +61,10 @@ def run(
     out_dir: Annotated[Path, typer.Option("--out", help=_OUT_HELP)] = Path("results/run"),
     preset: Annotated[str | None, typer.Option(help="Integrator preset: default or simulink.")] = None,
     t_final: Annotated[float | None, typer.Option("--t-final", help="Final time in s.")] = None,
+    figures: Annotated[bool, typer.Option(help="Write the report's figures.")] = True,
 ) -> None:
-    """Simulate every controller of a scenario; write metrics.json, CSVs and the resolved scenario."""
+    """Simulate every controller of a scenario; write metrics.json, CSVs, the resolved scenario
+    and a comparison report (report.html, report.md, figures/)."""
     from .studies.folders import claim_output
     from .studies.run import run_scenario, write_run
 
@@ -77,10 +79,11 @@ def run(
                 prog.update(task, description=f"simulating {spec.name}")
                 results.update(run_scenario(sc, controllers=[spec.name]))
                 prog.advance(task)
-        write_run(out_dir, sc, results)
+        write_run(out_dir, sc, results, figures=figures)
     for name, r in results.items():
         _report(name, r)
     say(f"results written to {out_dir}")
+    say(f"report: {out_dir / 'report.html'} (and report.md{', figures/' if figures else ''})")
 
 
 @app.command()
@@ -100,21 +103,16 @@ def paper(
     from .report import write_paper_outputs
     from .report.tables import table3_rows, table3_verdicts
     from .studies.folders import claim_output
-    from .studies.paper import MAIN, run_paper_study
+    from .studies.paper import paper_roles, run_paper_study
     from .studies.scenario import builtin_scenario, load_scenario
 
     sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
-    names = {c.name for c in sc.controllers}
-    if not set(MAIN) <= names:
-        raise UserError(f"--scenario: the paper study needs controllers named "
-                        f"{', '.join(MAIN)}; the file has {', '.join(sorted(names))}")
-    for c in sc.controllers:
-        if c.name in MAIN and c.type != c.name:
-            raise UserError(f"--scenario: controller '{c.name}' must be of type '{c.name}' for "
-                            f"the paper study, got '{c.type}'")
     if sc.t_final < 1.0:
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
-    n_steps = 3 + 4 + 3 * 3 + (1 if robustness_samples else 0)
+    roles, _ = paper_roles(sc)      # the paper's parts cover these; the comparison, all
+    n = len(sc.controllers)
+    n_steps = n + (4 if "mpc" in roles else 0) + n * (3 if sc.t_final > 10.0 else 2) + \
+        (1 if robustness_samples else 0)
     notes: list[str] = []
     with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
         _print_notes(notes)
@@ -129,25 +127,30 @@ def paper(
                                  on_step=tick)
             prog.update(task, description="writing figures and report")
             write_paper_outputs(st, out_dir, figures=figures)
-    table = Table(title="Table III: ours (paper)")
-    table.add_column("index")
-    for n in MAIN:
-        table.add_column(n, justify="right")
-    for row in table3_rows(st):
-        cells = []
-        for n in MAIN:
-            o = row[f"{n}_ours"]
-            cells.append(("diverged" if o is None else f"{o:.4g}") + f" ({row[f'{n}_paper']:.4g})")
-        table.add_row(row["index"], *cells)
-    out.print(table)
+    if st.roles:
+        table = Table(title="Table III: ours (paper)")
+        table.add_column("index")
+        for n in st.roles:
+            table.add_column(st.label(n), justify="right")
+        for row in table3_rows(st):
+            cells = []
+            for n in st.roles:
+                o = row[f"{n}_ours"]
+                cells.append(("diverged" if o is None else f"{o:.4g}")
+                             + f" ({row[f'{n}_paper']:.4g})")
+            table.add_row(row["index"], *cells)
+        out.print(table)
     for v in table3_verdicts(st):
         say(f"- {v['claim']}: {v['verdict']} ({v['evidence']})")
+    for x in st.left_out:
+        say(f"left out: {x['part']}, since {x['reason']}")
     for n, r in st.main.items():
         extra = f" at t = {r.diverged_at:g} s" if r.diverged_at is not None else ""
         say(f"{n}: {r.status.value}{extra}, step {r.step:g} s")
         for w in r.warnings:
             say(f"{n}: warning: {w}")
-    say(f"report: {out_dir / 'report.html'} (and report.md, metrics.json, table3.*, table4.md)")
+    tables = ", table3.*, table4.md" if st.roles else ""
+    say(f"report: {out_dir / 'report.html'} (and report.md, metrics.json{tables})")
 
 
 @app.command()

@@ -1,40 +1,21 @@
-"""The paper study's report: one list of blocks rendered as Markdown and as a
-self-contained HTML page (images embedded, no external resources)."""
+"""The paper study's report: one list of blocks (:mod:`.render` renders them as Markdown
+and as a self-contained HTML page, images embedded).  The paper's parts cover the
+controllers playing its fuzzy, pid and mpc (:func:`~armbench.studies.paper.paper_roles`);
+the comparison section (:mod:`.compare`) covers every controller."""
 
 from __future__ import annotations
 
-import base64
-import html
-import math
-from dataclasses import dataclass
-from pathlib import Path
-
 from .. import __version__
 from ..results import Status
-from ..studies.paper import MAIN, TORQUE_LIMIT, PaperStudy
+from ..studies.paper import TORQUE_LIMIT, PaperStudy
+from .compare import comparison_blocks
 from .figures import FIGURES
+from .render import Block, fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
 __all__ = ["Block", "build_blocks", "render_html", "render_markdown"]
 
-
-@dataclass
-class Block:
-    kind: str            # "h1", "h2", "p", "table", "img", "list"
-    content: object
-    extra: object = None
-
-
-def fmt(v, digits=4) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf"
-        return f"{v:.{digits}g}"
-    return str(v)
+_md_table = md_table      # the name write.py and older callers use
 
 
 def _status_line(name: str, r) -> str:
@@ -49,8 +30,8 @@ def _status_line(name: str, r) -> str:
 def _assumptions(st: PaperStudy) -> list[list[str]]:
     sc = st.scenario
     d = {c.name: dict(c.settings) for c in sc.controllers}
-    fz = d.get("fuzzy", {})
-    mp = d.get("mpc", {})
+    fz = d.get(st.roles.get("fuzzy", ""), {})
+    mp = d.get(st.roles.get("mpc", ""), {})
     rows = [
         ["reference trajectory", "not given", "q1d = sin t, q2d = cos t", "reference.terms"],
         ["initial state", "not given", f"x0 = {list(sc.x0)}", "x0"],
@@ -83,23 +64,60 @@ def _assumptions(st: PaperStudy) -> list[list[str]]:
         ["actuator limit", "not given", f"{TORQUE_LIMIT:g} N*m, only to judge 'implementable'",
          "—"],
     ]
-    return rows
+    needs = {"fuzzy": "fuzzy", "mpc": "mpc", "pid": "pid"}   # rows about one role's settings
+    return [r for r in rows if needs.get(r[0].split()[0].lower(), "") in ("", *st.roles)]
 
 
-def build_blocks(st: PaperStudy, figure_dir: str = "figures") -> list[Block]:
+def _roles_blocks(st: PaperStudy) -> list[Block]:
+    """Which controller plays each of the paper's, and the paper parts left out."""
+    B: list[Block] = []
+    renamed = {r: n for r, n in st.roles.items() if r != n}
+    others = [n for n in st.main if n not in st.roles.values()]
+    if not (renamed or others or st.left_out):
+        return B
+    B.append(Block("h2", "The paper's controllers in this scenario"))
+    lines = [f"the paper's {r} is played by `{n}`" for r, n in st.roles.items()]
+    if others:
+        lines.append("not in the paper's tables (covered by the comparison section): "
+                     + ", ".join(f"`{n}`" for n in others))
+    B.append(Block("list", lines or ["no controller plays one of the paper's"]))
+    if st.left_out:
+        B.append(Block("p", "Parts of the paper's study left out:"))
+        B.append(Block("list", [f"{x['part']}: left out, since {x['reason']}"
+                                for x in st.left_out]))
+    return B
+
+
+def build_blocks(st: PaperStudy, figure_dir: str = "figures",
+                 figures: list[str] | None = None,
+                 comparison_figures: list[tuple[str, str]] | None = None) -> list[Block]:
+    """The report; ``figures``: the paper figure stems written (``None``: all of them),
+    ``comparison_figures``: those of the comparison section (``None``: none written)."""
     sc = st.scenario
+    roles = tuple(st.roles)
     B: list[Block] = []
     B.append(Block("h1", "Reproduction: fuzzy gain scheduling, MPC and PID on an uncertain "
                          "two-link arm"))
     B.append(Block("p", f"armbench {__version__} · scenario `{sc.name}` · hash "
                         f"`{sc.hash()}` · T = {sc.t_final:g} s"))
     B.append(Block("list", [_status_line(n, r) for n, r in st.main.items()]))
-    # Table III
+    B += _roles_blocks(st)
+    if roles:
+        B += _paper_tables(st)
+    B += _rest(st, figure_dir, figures, comparison_figures)
+    return B
+
+
+def _paper_tables(st: PaperStudy) -> list[Block]:
+    """Table III, its claims, why the numbers differ, Table IV (the roles played)."""
+    roles = tuple(st.roles)
+    L = st.label
+    B: list[Block] = []
     B.append(Block("h2", "Table III: IAE and ITAE, ours beside the paper's"))
-    head = ["index"] + [f"{n} {w}" for n in MAIN for w in ("ours", "paper", "ratio")]
+    head = ["index"] + [f"{L(n)} {w}" for n in roles for w in ("ours", "paper", "ratio")]
     body = []
     for row in table3_rows(st):
-        body.append([row["index"]] + [fmt(row[f"{n}_{w}"]) for n in MAIN
+        body.append([row["index"]] + [fmt(row[f"{n}_{w}"]) for n in roles
                                       for w in ("ours", "paper", "ratio")])
     B.append(Block("table", (head, body)))
     B.append(Block("p", "The paper's numbers are shown as a reference; ours are measured. "
@@ -127,20 +145,31 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures") -> list[Block]:
     # Table IV
     B.append(Block("h2", "Table IV: the features, measured"))
     t4 = table4_rows(st)
-    head = ["feature", "definition"] + [f"{n}: measured" for n in MAIN] + \
-        [f"{n}: ours / paper" for n in MAIN]
+    head = ["feature", "definition"] + [f"{L(n)}: measured" for n in roles] + \
+        [f"{L(n)}: ours / paper" for n in roles]
     body = []
     for row in t4:
-        body.append([row["feature"], row["definition"]] + [row["values"][n] for n in MAIN] +
-                    [f"{row['ours'][n]} / {row['paper'][n]}" for n in MAIN])
+        body.append([row["feature"], row["definition"]] + [row["values"][n] for n in roles] +
+                    [f"{row['ours'][n]} / {row['paper'][n]}" for n in roles])
     B.append(Block("table", (head, body)))
+    return B
+
+
+def _rest(st: PaperStudy, figure_dir: str, figures: list[str] | None,
+          comparison_figures: list[tuple[str, str]] | None) -> list[Block]:
+    """Assumptions, figures, numerics, forensics, variants and the comparison section."""
+    sc = st.scenario
+    B: list[Block] = []
     # Assumptions
     B.append(Block("h2", "Assumptions: where the paper is silent"))
     B.append(Block("table", (["item", "paper", "used here", "scenario key"], _assumptions(st))))
     # Figures
     B.append(Block("h2", "Figures"))
+    if figures is not None and not figures:
+        B.append(Block("p", "Figures were not written (`--no-figures`)."))
     for stem, cap in FIGURES.items():
-        B.append(Block("img", f"{figure_dir}/{stem}.png", cap))
+        if figures is None or stem in figures:
+            B.append(Block("img", f"{figure_dir}/{stem}.png", cap))
     # Numerics
     if st.simulink:
         B.append(Block("h2", "Numerics: the paper's ode4 at 0.01 s against converged steps"))
@@ -199,83 +228,8 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures") -> list[Block]:
                 body.append([group, n, stt, iae, itae])
         B.append(Block("table", (["variant", "controller", "status", "IAE e1..e4", "ITAE e1..e4"],
                                  body)))
+    B.append(Block("h2", "Every controller: the comparison"))
+    B += comparison_blocks(sc, st.main, comparison_figures, h="h3")
     B.append(Block("p", "Rerun: `armbench paper --out DIR`; every number here is in "
                         "`metrics.json`."))
     return B
-
-
-def _md_table(head, body) -> str:
-    esc = [[str(c).replace("|", "\\|") for c in row] for row in [head] + body]
-    lines = ["| " + " | ".join(esc[0]) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in esc[1:]]
-    return "\n".join(lines)
-
-
-def render_markdown(blocks: list[Block]) -> str:
-    out = []
-    for b in blocks:
-        if b.kind == "h1":
-            out.append(f"# {b.content}")
-        elif b.kind == "h2":
-            out.append(f"## {b.content}")
-        elif b.kind == "p":
-            out.append(str(b.content))
-        elif b.kind == "list":
-            out.append("\n".join(f"- {x}" for x in b.content))
-        elif b.kind == "table":
-            out.append(_md_table(*b.content))
-        elif b.kind == "img":
-            out.append(f"![{b.extra}]({b.content})\n\n*{b.extra}*")
-    return "\n\n".join(out) + "\n"
-
-
-def _inline_md(s: str) -> str:
-    s = html.escape(s)
-    parts = s.split("`")
-    s = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
-    parts = s.split("**")
-    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
-
-
-CSS = """body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1100px;
-margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
-h1{font-size:1.6em}h2{margin-top:2em;border-bottom:1px solid #ddd;padding-bottom:.2em}
-table{border-collapse:collapse;font-size:.86em;margin:1em 0;display:block;overflow-x:auto}
-th,td{border:1px solid #ccc;padding:.3em .5em;vertical-align:top}th{background:#f4f4f4}
-tr:nth-child(even) td{background:#fafafa}figure{margin:1.5em 0}img{max-width:100%}
-figcaption{font-size:.9em;color:#555}code{background:#f2f2f2;padding:0 .2em}
-.holds{color:#1a7f37;font-weight:600}.fails{color:#b42318;font-weight:600}"""
-
-
-def render_html(blocks: list[Block], base: Path) -> str:
-    body = []
-    for b in blocks:
-        if b.kind in ("h1", "h2"):
-            body.append(f"<{b.kind}>{_inline_md(b.content)}</{b.kind}>")
-        elif b.kind == "p":
-            body.append(f"<p>{_inline_md(str(b.content))}</p>")
-        elif b.kind == "list":
-            body.append("<ul>" + "".join(f"<li>{_inline_md(x)}</li>" for x in b.content) + "</ul>")
-        elif b.kind == "table":
-            head, rows = b.content
-            th = "".join(f"<th>{_inline_md(str(h))}</th>" for h in head)
-            trs = []
-            for r in rows:
-                tds = []
-                for c in r:
-                    cls = ' class="holds"' if c == "holds" else (
-                        ' class="fails"' if c == "does not hold" else "")
-                    tds.append(f"<td{cls}>{_inline_md(str(c))}</td>")
-                trs.append("<tr>" + "".join(tds) + "</tr>")
-            body.append(f"<table><thead><tr>{th}</tr></thead><tbody>{''.join(trs)}</tbody></table>")
-        elif b.kind == "img":
-            p = base / b.content
-            if not p.exists():
-                continue
-            data = base64.b64encode(p.read_bytes()).decode()
-            body.append(f'<figure><img alt="{html.escape(b.extra)}" '
-                        f'src="data:image/png;base64,{data}"><figcaption>'
-                        f"{html.escape(b.extra)}</figcaption></figure>")
-    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<title>armbench: paper reproduction</title>"
-            f"<style>{CSS}</style></head><body>{''.join(body)}</body></html>\n")

@@ -114,8 +114,10 @@ def _surfaces(fuzzy_ctrl):
     return fig
 
 
-def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None) -> list[Path]:
-    """Write every figure as PNG and SVG into ``folder``; returns the PNG paths."""
+def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
+                  fuzzy_name: str | None = "fuzzy") -> list[Path]:
+    """Write every figure as PNG and SVG into ``folder``; returns the PNG paths.
+    ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5)."""
     folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs = {}
@@ -126,7 +128,7 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None) -> 
     a.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     figs["fig04_disturbance"] = fig
-    fz = results.get("fuzzy")
+    fz = None if fuzzy_name is None else results.get(fuzzy_name)
     if fz is not None and "K1" in fz.signals:
         fig, a, b, _ = _two_panel(FIGURES["fig05_fuzzy_gains"], "gain (N*m/rad)", fz)
         for nm, c in (("K1", "#d62728"), ("K3", "#ff7f0e")):

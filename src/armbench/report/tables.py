@@ -12,19 +12,20 @@ __all__ = ["table3_rows", "table3_verdicts", "table4_rows"]
 INDEXES = [("IAE", i) for i in range(4)] + [("ITAE", i) for i in range(4)]
 
 
-def _ours(st: PaperStudy, name: str, kind: str, i: int) -> float | None:
-    r = st.main.get(name)
+def _ours(st: PaperStudy, role: str, kind: str, i: int) -> float | None:
+    r = st.main.get(st.roles.get(role, ""))
     if r is None or r.metrics is None:
         return None
     return r.metrics[kind][i]
 
 
 def table3_rows(st: PaperStudy) -> list[dict]:
-    """One row per index: ours and the paper's for each controller, and their ratio."""
+    """One row per index: ours and the paper's for each role played, and their ratio
+    (keys ``ROLE_ours``, ``ROLE_paper``, ``ROLE_ratio``)."""
     rows = []
     for kind, i in INDEXES:
         row = {"index": f"{kind}_e{i + 1}"}
-        for n in MAIN:
+        for n in st.roles:
             ours = _ours(st, n, kind, i)
             paper = PAPER_TABLE3[n][kind][i]
             row[f"{n}_ours"] = ours
@@ -35,28 +36,37 @@ def table3_rows(st: PaperStudy) -> list[dict]:
 
 
 def _status_note(st: PaperStudy, n: str) -> str:
-    r = st.main[n]
+    if n not in st.roles:
+        return f"no controller plays the paper's {n}"
+    r = st.main[st.roles[n]]
     if r.status is Status.DIVERGED:
-        return f"{n} diverged at t = {r.diverged_at:g} s"
+        return f"{st.label(n)} diverged at t = {r.diverged_at:g} s"
     return ""
 
 
 def table3_verdicts(st: PaperStudy) -> list[dict]:
-    """Each claim the paper draws from Table III: holds / does not hold, with the numbers."""
-    out = []
-    missing = [n for n in MAIN if st.main.get(n) is None or st.main[n].metrics is None]
+    """Each claim the paper draws from Table III: holds / does not hold, with the numbers.
+
+    A claim about a role no controller plays, or one whose run diverged, cannot be
+    judged; none is listed where no role is played at all.
+    """
+    out: list[dict] = []
+    if not st.roles:
+        return out
+    L = st.label
 
     def val(n, kind, i):
         return _ours(st, n, kind, i)
 
-    def claim(text, fn):
+    def claim(text, fn, needs=MAIN):
+        missing = [n for n in needs if val(n, "IAE", 0) is None]
         if missing:
             out.append({"claim": text, "verdict": "cannot be judged",
-                        "evidence": "; ".join(_status_note(st, n) or f"{n} has no metrics"
+                        "evidence": "; ".join(_status_note(st, n) or f"{L(n)} has no metrics"
                                               for n in missing)})
             return
         verdict, evidence = fn()
-        loose = [n for n in MAIN if st.main[n].status.value == "not_converged"]
+        loose = [L(n) for n in st.roles if st.main[st.roles[n]].status.value == "not_converged"]
         if loose:   # bounded, but the numbers moved by more than rtol when the step was halved
             evidence += (f"; {', '.join(loose)} not converged under step halving, so the "
                          "comparison rests on numbers that are not settled")
@@ -71,13 +81,14 @@ def table3_verdicts(st: PaperStudy) -> list[dict]:
                 best = min(vals, key=vals.get)
                 wins.append(best == name)
             k = sum(wins)
-            return k == len(INDEXES), f"{name} has the smallest value on {k} of {len(INDEXES)} indexes"
+            return k == len(INDEXES), (f"{L(name)} has the smallest value on {k} of "
+                                       f"{len(INDEXES)} indexes")
         return fn
 
     def better(a, b, paper_count):
         def fn():
             k = sum(val(a, kind, i) < val(b, kind, i) for kind, i in INDEXES)
-            return k >= paper_count, (f"{a} below {b} on {k} of 8 indexes "
+            return k >= paper_count, (f"{L(a)} below {L(b)} on {k} of 8 indexes "
                                       f"(the paper's table: {paper_count} of 8)")
         return fn
 
@@ -86,19 +97,23 @@ def table3_verdicts(st: PaperStudy) -> list[dict]:
 
     claim("The proposed fuzzy controller is the most accurate: best on all eight indexes",
           best_all("fuzzy"))
-    claim("PID performs better than MPC", better("pid", "mpc", paper_count("pid", "mpc")))
-    claim("Fuzzy better than PID", better("fuzzy", "pid", paper_count("fuzzy", "pid")))
-    claim("Fuzzy better than MPC", better("fuzzy", "mpc", paper_count("fuzzy", "mpc")))
+    claim("PID performs better than MPC", better("pid", "mpc", paper_count("pid", "mpc")),
+          ("pid", "mpc"))
+    claim("Fuzzy better than PID", better("fuzzy", "pid", paper_count("fuzzy", "pid")),
+          ("fuzzy", "pid"))
+    claim("Fuzzy better than MPC", better("fuzzy", "mpc", paper_count("fuzzy", "mpc")),
+          ("fuzzy", "mpc"))
 
     def magnitude():
         ratios = []
-        for n in MAIN:
+        for n in st.roles:
             for kind, i in INDEXES:
                 ratios.append(val(n, kind, i) / PAPER_TABLE3[n][kind][i])
         lo, hi = min(ratios), max(ratios)
-        return (0.5 <= lo and hi <= 2.0), f"ours / paper ranges from {lo:.3g} to {hi:.3g}"
+        only = "" if len(st.roles) == len(MAIN) else f" ({', '.join(map(L, st.roles))} only)"
+        return (0.5 <= lo and hi <= 2.0), f"ours / paper ranges from {lo:.3g} to {hi:.3g}{only}"
     claim("Our numbers are within a factor 2 of the paper's (reproduction of magnitudes)",
-          magnitude)
+          magnitude, tuple(st.roles))
     return out
 
 
@@ -113,21 +128,25 @@ def _rank(values: dict[str, float], labels=("high", "medium", "low")) -> dict[st
 
 def table4_rows(st: PaperStudy) -> list[dict]:
     """Each feature: its definition, our numbers per controller, our label, the paper's claim."""
-    f = st.features
+    feats = st.features
+    roles = tuple(st.roles)
+
+    def rec_of(n):      # the features of the controller playing role n
+        return feats.get(st.roles[n], {})
     rows = []
 
     def num(n, key, fmt="{:.3g}"):
-        v = f.get(n, {}).get(key)
+        v = rec_of(n).get(key)
         if v is None:
-            return "diverged" if f.get(n, {}).get("diverged") else "n/a"
+            return "diverged" if rec_of(n).get("diverged") else "n/a"
         if isinstance(v, list):
             return ", ".join(fmt.format(a) for a in v)
         return fmt.format(v)
 
     # robustness
     score = {}
-    for n in MAIN:
-        rec = f.get(n, {})
+    for n in roles:
+        rec = rec_of(n)
         if rec.get("diverged"):
             score[n] = None
             continue
@@ -144,38 +163,38 @@ def table4_rows(st: PaperStudy) -> list[dict]:
                       "uniform +-20 %) / nominal; ranked: smallest = high",
         "values": {n: (f"d-ratio {num(n, 'disturbance_ratio')}, perturbed max ratio "
                        f"{num(n, 'perturbed_max_ratio')}, diverged "
-                       f"{f.get(n, {}).get('perturbed_diverged', 'n/a')}") for n in MAIN},
+                       f"{rec_of(n).get('perturbed_diverged', 'n/a')}") for n in roles},
         "ours": lab, "paper": PAPER_TABLE4["robustness"]})
-    acc = {n: f.get(n, {}).get("iae_pos") for n in MAIN}
+    acc = {n: rec_of(n).get("iae_pos") for n in roles}
     rows.append({
         "feature": "accuracy",
         "definition": "IAE(e1) + IAE(e3) on the nominal scenario; ranked: smallest = high",
-        "values": {n: f"{num(n, 'iae_pos')} (ITAE {num(n, 'itae_pos')})" for n in MAIN},
+        "values": {n: f"{num(n, 'iae_pos')} (ITAE {num(n, 'itae_pos')})" for n in roles},
         "ours": _rank(acc), "paper": PAPER_TABLE4["accuracy"]})
     ch = {}
-    for n in MAIN:
-        hf = f.get(n, {}).get("hf_fraction")
+    for n in roles:
+        hf = rec_of(n).get("hf_fraction")
         ch[n] = "n/a (diverged)" if hf is None else ("free" if max(hf) < 0.01 else "chattering")
     rows.append({
         "feature": "chattering",
         "definition": "fraction of the power of u (mean removed) above 25 Hz, per joint; "
                       "free if below 1 %; also the total variation of u per second",
         "values": {n: f"HF {num(n, 'hf_fraction', '{:.2%}')}; TV/s {num(n, 'tv_u_per_s')}"
-                   for n in MAIN},
+                   for n in roles},
         "ours": ch, "paper": PAPER_TABLE4["chattering"]})
     sm = {}
-    for n in MAIN:
-        v = f.get(n, {}).get("peak_pos_error_calm")
+    for n in roles:
+        v = rec_of(n).get("peak_pos_error_calm")
         sm[n] = "n/a (diverged)" if v is None else ("yes" if v < 0.05 else "no")
     rows.append({
         "feature": "smooth control",
         "definition": "peak position error |e1|, |e3| on 0.5 <= t < 5 s (no disturbance, after "
                       "the start) below 0.05 rad (5 % of the reference amplitude)",
-        "values": {n: f"{num(n, 'peak_pos_error_calm')} rad" for n in MAIN},
+        "values": {n: f"{num(n, 'peak_pos_error_calm')} rad" for n in roles},
         "ours": sm, "paper": PAPER_TABLE4["smooth control"]})
     ft = {}
-    for n in MAIN:
-        rec = f.get(n, {})
+    for n in roles:
+        rec = rec_of(n)
         if rec.get("diverged"):
             ft[n] = "n/a (diverged)"
             continue
@@ -186,25 +205,27 @@ def table4_rows(st: PaperStudy) -> list[dict]:
                       "t = 0 (until 5 s) and after the disturbance ends (from 10 s); yes if both "
                       "under 1 s",
         "values": {n: f"settle {num(n, 'settle_time')} s, recover {num(n, 'recovery_time')} s"
-                   for n in MAIN},
+                   for n in roles},
         "ours": ft, "paper": PAPER_TABLE4["fast tracking"]})
     rows.append({
         "feature": "feedback",
         "definition": "the signals each controller reads",
-        "values": {"fuzzy": "law: q1, q2; scheduler inputs: q1, q1dot, q2, q2dot (Tables I-II "
-                            "use the velocities)",
-                   "pid": "q1, q2 (derivative of the position error, filtered)",
-                   "mpc": "full state q1, q1dot, q2, q2dot"},
-        "ours": {"fuzzy": "position, velocity", "pid": "position", "mpc": "position, velocity"},
+        "values": {n: v for n, v in {
+            "fuzzy": "law: q1, q2; scheduler inputs: q1, q1dot, q2, q2dot (Tables I-II use the "
+                     "velocities)",
+            "pid": "q1, q2 (derivative of the position error, filtered)",
+            "mpc": "full state q1, q1dot, q2, q2dot"}.items() if n in roles},
+        "ours": {n: v for n, v in {"fuzzy": "position, velocity", "pid": "position",
+                                   "mpc": "position, velocity"}.items() if n in roles},
         "paper": PAPER_TABLE4["feedback"]})
     im = {}
-    for n in MAIN:
-        pu = f.get(n, {}).get("peak_u")
+    for n in roles:
+        pu = rec_of(n).get("peak_u")
         im[n] = "n/a (diverged)" if pu is None else ("yes" if max(pu) <= TORQUE_LIMIT else "no")
     rows.append({
         "feature": "implementable",
         "definition": f"peak |u| within an assumed actuator limit of {TORQUE_LIMIT:g} N*m (twice "
                       "the disturbance amplitude; the paper gives no limit); RMS torque shown",
-        "values": {n: f"peak {num(n, 'peak_u')} N*m, RMS {num(n, 'rms_u')} N*m" for n in MAIN},
+        "values": {n: f"peak {num(n, 'peak_u')} N*m, RMS {num(n, 'rms_u')} N*m" for n in roles},
         "ours": im, "paper": PAPER_TABLE4["implementable"]})
     return rows

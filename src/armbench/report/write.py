@@ -8,8 +8,10 @@ from pathlib import Path
 from .. import __version__
 from ..studies.outputs import atomic_folder, result_record, write_json, write_timeseries
 from ..studies.paper import MAIN, PAPER_TABLE3, PaperStudy
-from .document import _md_table, build_blocks, fmt, render_html, render_markdown
+from .compare_figures import write_comparison_figures
+from .document import build_blocks
 from .figures import write_figures
+from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
 __all__ = ["metrics_document", "write_paper_outputs"]
@@ -26,7 +28,7 @@ def metrics_document(st: PaperStudy) -> dict:
         ctrls[f"{n}_no_disturbance"] = result_record(r)
     for n, r in st.simulink.items():
         ctrls[f"{n}_ode4_0.01"] = result_record(r)
-    return {
+    doc = {
         "armbench_version": __version__,
         "scenario": st.scenario.name,
         "scenario_hash": st.scenario.hash(),
@@ -39,25 +41,31 @@ def metrics_document(st: PaperStudy) -> dict:
         "robustness": st.robustness,
         "forensics": st.forensics,
     }
+    if st.left_out or st.roles != {n: n for n in MAIN}:   # not the paper's three controllers
+        doc["paper_roles"] = dict(st.roles)
+        doc["paper_left_out"] = list(st.left_out)
+    return doc
 
 
 def _table3_csv(path: Path, st: PaperStudy) -> None:
     rows = table3_rows(st)
+    roles = tuple(st.roles)
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["index"] + [f"{n}_{k}" for n in MAIN for k in ("ours", "paper", "ratio")])
+        w.writerow(["index"] + [f"{n}_{k}" for n in roles for k in ("ours", "paper", "ratio")])
         for r in rows:
             w.writerow([r["index"]] + ["" if r[f"{n}_{k}"] is None else repr(float(r[f"{n}_{k}"]))
-                                       for n in MAIN for k in ("ours", "paper", "ratio")])
+                                       for n in roles for k in ("ours", "paper", "ratio")])
 
 
 def _table3_md(st: PaperStudy) -> str:
-    head = ["index"] + [f"{n} {k}" for n in MAIN for k in ("ours", "paper", "ratio")]
-    body = [[r["index"]] + [fmt(r[f"{n}_{k}"]) for n in MAIN for k in ("ours", "paper", "ratio")]
+    roles = tuple(st.roles)
+    head = ["index"] + [f"{st.label(n)} {k}" for n in roles for k in ("ours", "paper", "ratio")]
+    body = [[r["index"]] + [fmt(r[f"{n}_{k}"]) for n in roles for k in ("ours", "paper", "ratio")]
             for r in table3_rows(st)]
-    out = ["# Table III: IAE and ITAE, ours beside the paper's", "", _md_table(head, body), "",
+    out = ["# Table III: IAE and ITAE, ours beside the paper's", "", md_table(head, body), "",
            "## Claims", "",
-           _md_table(["claim", "verdict", "evidence"],
+           md_table(["claim", "verdict", "evidence"],
                      [[v["claim"], v["verdict"], v["evidence"]] for v in table3_verdicts(st)])]
     return "\n".join(out) + "\n"
 
@@ -70,8 +78,9 @@ def _table4_md(st: PaperStudy) -> str:
         out.append("")
         out.append(f"Definition: {r['definition']}")
         out.append("")
-        out.append(_md_table(["controller", "measured", "ours", "paper"],
-                             [[n, r["values"][n], r["ours"][n], r["paper"][n]] for n in MAIN]))
+        out.append(md_table(["controller", "measured", "ours", "paper"],
+                            [[st.label(n), r["values"][n], r["ours"][n], r["paper"][n]]
+                             for n in st.roles]))
         out.append("")
     return "\n".join(out)
 
@@ -80,20 +89,23 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
     """Write everything into ``out``, replacing it as a whole."""
     with atomic_folder(out, "paper") as stage:
         write_json(stage / "metrics.json", metrics_document(st))
-        _table3_csv(stage / "table3.csv", st)
-        (stage / "table3.md").write_text(_table3_md(st))
-        (stage / "table4.md").write_text(_table4_md(st))
+        if st.roles:        # the paper's tables, for the controllers playing its own
+            _table3_csv(stage / "table3.csv", st)
+            (stage / "table3.md").write_text(_table3_md(st))
+            (stage / "table4.md").write_text(_table4_md(st))
         (stage / "scenario.toml").write_text(st.scenario.to_toml())
         for n, r in st.main.items():
             write_timeseries(stage / f"timeseries_{n}.csv", r)
+        written, compared = [], None
         if figures:
+            fz_name = st.roles.get("fuzzy")
             fz = None
             for c in st.scenario.controllers:
-                if c.type == "fuzzy":
+                if c.name == fz_name:
                     fz = c.build()
-                    break
-            write_figures(st.main, stage / "figures", fz)
-        blocks = build_blocks(st)
+            written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name)]
+            compared = write_comparison_figures(stage, st.main, "figures/comparison")
+        blocks = build_blocks(st, figures=written, comparison_figures=compared)
         (stage / "report.md").write_text(render_markdown(blocks))
         (stage / "report.html").write_text(render_html(blocks, stage))
     return Path(out)

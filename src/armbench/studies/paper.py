@@ -23,7 +23,7 @@ from ..simulate import simulate, simulate_batch
 from .scenario import Scenario, builtin_scenario
 from .uncertainty import draw_arm
 
-__all__ = ["PAPER_TABLE3", "PaperStudy", "run_paper_study"]
+__all__ = ["PAPER_TABLE3", "PaperStudy", "paper_roles", "run_paper_study"]
 
 #: Table III of the paper (IAE e1..e4, ITAE e1..e4), shown as a reference only.
 PAPER_TABLE3 = {
@@ -41,6 +41,7 @@ PAPER_TABLE4 = {
     "feedback": {"fuzzy": "position", "mpc": "position, velocity", "pid": "position, velocity"},
     "implementable": {"fuzzy": "yes", "mpc": "yes", "pid": "yes"},
 }
+#: The paper's controllers; each is a role a scenario's controller of that type plays.
 MAIN = ("fuzzy", "pid", "mpc")
 #: Assumed actuator limit for "implementable" (N*m): twice the disturbance amplitude.
 TORQUE_LIMIT = 200.0
@@ -49,9 +50,49 @@ UNCERTAINTY = {p: {"dist": "uniform", "rel": 0.2}
                for p in ("p1", "p2", "p3", "p4", "fv", "fc")}
 
 
+def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
+    """Which controller of ``sc`` plays each of the paper's controllers (:data:`MAIN`).
+
+    A role is played by the controller of its type named like it, else by the only
+    controller of its type.  Returns ``{role: controller name}`` (in the order of
+    :data:`MAIN`) and the paper parts left out, each ``{"part", "reason"}``.
+    """
+    roles: dict[str, str] = {}
+    why: dict[str, str] = {}
+    for role in MAIN:
+        of_type = [c.name for c in sc.controllers if c.type == role]
+        if role in of_type:
+            roles[role] = role
+        elif len(of_type) == 1:
+            roles[role] = of_type[0]
+        elif not of_type:
+            why[role] = f"the scenario has no controller of type {role}"
+        else:
+            why[role] = (f"the scenario has {len(of_type)} controllers of type {role} "
+                         f"({', '.join(of_type)}) and none named {role}")
+    left: list[dict] = []
+    if not roles:
+        left.append({"part": "Table III (beside the paper's numbers), its claims and Table IV",
+                     "reason": "they compare the paper's fuzzy, pid and mpc controllers, and "
+                               + "; ".join(why.values())})
+    else:
+        for role, reason in why.items():
+            left.append({"part": f"the paper's {role} column of Table III and Table IV, and "
+                                 f"the claims about it", "reason": reason})
+    if "mpc" in why:
+        left.append({"part": "the MPC variants (paper model, preview, LTV)",
+                     "reason": why["mpc"]})
+    if "fuzzy" in why:
+        left.append({"part": "the fuzzy gains figure (Fig. 5) and the fuzzy control surfaces",
+                     "reason": why["fuzzy"]})
+    return roles, left
+
+
 @dataclass
 class PaperStudy:
-    """Every run of the study, by name; see :func:`run_paper_study`."""
+    """Every run of the study, by name; see :func:`run_paper_study`.  ``roles``: the
+    controller playing each of the paper's (:func:`paper_roles`, computed by default);
+    ``left_out``: the paper parts left out for want of one."""
 
     scenario: Scenario
     main: dict[str, Result]
@@ -62,6 +103,17 @@ class PaperStudy:
     robustness: dict[str, dict] = field(default_factory=dict)
     forensics: dict = field(default_factory=dict)
     features: dict = field(default_factory=dict)
+    roles: dict[str, str] | None = None
+    left_out: list[dict] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.roles is None:
+            self.roles, self.left_out = paper_roles(self.scenario)
+
+    def label(self, role: str) -> str:
+        """``role``, with the playing controller's name where it differs."""
+        name = self.roles.get(role, role)
+        return role if name == role else f"{role} ({name})"
 
 
 def _ctrl(sc: Scenario, name: str):
@@ -150,7 +202,7 @@ def _spectrum_fraction(t, u, f_cut: float) -> float:
 def _features(st: PaperStudy) -> dict:
     """Table IV, measured; each definition is stated in the report."""
     feats: dict[str, dict] = {}
-    for name in MAIN:
+    for name in st.roles.values():
         r = st.main[name]
         if r.status is Status.DIVERGED:
             feats[name] = {"diverged": True, "diverged_at": r.diverged_at}
@@ -245,11 +297,12 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = 8, 
     st = PaperStudy(sc, main)
     if variants:
         jobs = []
-        if "mpc" in names:
-            base = _ctrl(sc, "mpc")
+        mpc_name = st.roles.get("mpc")
+        if mpc_name is not None:
+            base = _ctrl(sc, mpc_name)
             mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
                           q=tuple(base.q), r=tuple(base.r))
-            step = _fixed(sc, main["mpc"]).step
+            step = _fixed(sc, main[mpc_name]).step
             for vname, kw in (("mpc_paper_model", dict(model="paper")),
                               ("mpc_preview", dict(model="jacobian", disturbance="preview")),
                               ("mpc_ltv_rest", dict(model="ltv_rest")),

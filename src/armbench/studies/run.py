@@ -43,11 +43,18 @@ def metrics_document(sc: Scenario, results: dict[str, Result]) -> dict:
     }
 
 
-def write_run(out: str | Path, sc: Scenario, results: dict[str, Result]) -> Path:
-    """Write metrics.json, timeseries_<name>.csv and scenario.toml into ``out`` atomically."""
+def write_run(out: str | Path, sc: Scenario, results: dict[str, Result], *,
+              figures: bool = True) -> Path:
+    """Write metrics.json, timeseries_<name>.csv, scenario.toml and the comparison report
+    (report.md, report.html, ``figures/*.png`` unless ``figures`` is false) into ``out``
+    atomically; the folder's marker lists every file written."""
+    # imported here: matplotlib is loaded only when a report is written
+    from ..report.compare import write_comparison
+
     with atomic_folder(out, "run") as stage:
         write_json(stage / "metrics.json", metrics_document(sc, results))
         for name, r in results.items():
             write_timeseries(stage / f"timeseries_{name}.csv", r)
         (stage / "scenario.toml").write_text(sc.to_toml())
+        write_comparison(stage, sc, results, figures=figures)
     return Path(out)
