@@ -80,7 +80,7 @@ def test_report_sized_from_the_data_with_any_names(tmp_path, three_joints):
     html = (tmp_path / "report.html").read_text()
     for text in (md, html):
         assert "my ctrl" in text and "alpha" in text and "beta" in text
-        assert sc.hash() in text and "TwoLinkArm" in text and "fv1" in text
+        assert sc.hash() in text and "two_link" in text and "fv1" in text
         assert "diverged at t = 1.7 s" in text and not NAN.search(text)
         for col in ("e(q1)", "e(q3dot)", "u3"):            # 6 states, 3 inputs
             assert col in text

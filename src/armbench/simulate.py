@@ -142,7 +142,9 @@ def _as_plants(plants) -> _Plants:
         raise ValueError(f"plants: must be a plant (armbench.check_plant), a sequence of them, "
                          f"(plant, packed parameters) or packed two-link parameters "
                          f"(B, {N_PARAMS}), got {type(plants).__name__}")
-    if len({id(pl.kernel) for pl in arms}) != 1:
+    k0 = arms[0].kernel
+    if not all(pl.kernel is k0 or (pl.kernel.xdot is k0.xdot and pl.kernel.n_params == k0.n_params)
+               for pl in arms):
         raise ValueError("plants: a batch must be one kind of plant (one kernel)")
     return _Plants(arms[0].kernel, np.ascontiguousarray(np.stack([pl.packed for pl in arms])),
                    *_names(arms[0]))

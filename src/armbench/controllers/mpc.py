@@ -21,9 +21,11 @@ per arm); a failed or infeasible solve holds the last torque and is flagged in t
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..config import ScenarioError, setting
 from ..plants.linearize import LinearModel, discretize, jacobian, paper_model
 from ..plants.two_link import TwoLinkArm
 from .base import CompiledController, CompiledLaw
@@ -38,15 +40,60 @@ _DIST = {"none": 0, "measured": 1, "preview": 2}
 MODELS = ("paper", "jacobian", "ltv", "ltv_rest")
 
 
+@dataclass(frozen=True)
+class MPCSettings:
+    """A scenario's ``[[controllers]]`` table for ``type = "mpc"`` (the constructor's
+    arguments; see the module docstring).  MPC designs on the two-link arm's model."""
+
+    model: str = setting("jacobian", choices=MODELS)
+    horizon: int = setting(10, integer_range=(1, 200))
+    control_horizon: int = setting(8, integer_range=(1, 200))
+    sample_time: float = setting(0.01, lo=0.0, lo_open=True, doc="s")
+    q: tuple[float, ...] = setting(DEFAULT_Q, length=4, lo=0.0)
+    r: tuple[float, ...] = setting(DEFAULT_R, length=2, lo=0.0, lo_open=True)
+    disturbance: str = setting("none", choices=tuple(_DIST))
+    x_op: tuple[float, ...] = setting((0.0, 0.0, math.pi / 2, 0.0), length=4)
+    u_max: tuple[float, ...] | None = setting(None, length=2, lo=0.0, lo_open=True, doc="N*m")
+    du_max: tuple[float, ...] | None = setting(None, length=2, lo=0.0, lo_open=True,
+                                               doc="N*m per sample")
+
+    def check(self, key: str, ctx) -> None:
+        if self.control_horizon > self.horizon:
+            raise ScenarioError(f"{key}.control_horizon: must be <= horizon ({self.horizon}), "
+                                f"got {self.control_horizon}")
+        for k in ("u_max", "du_max"):
+            if getattr(self, k) is not None and self.model.startswith("ltv"):
+                raise ScenarioError(f"{key}.{k}: limits need model 'paper' or 'jacobian'")
+
+    def to_dict(self) -> dict:
+        return {f.name: (list(v) if isinstance(v, tuple) else v)
+                for f in fields(self) if (v := getattr(self, f.name)) is not None}
+
+
+_D = MPCSettings()
+
+
 class MPC(CompiledController):
     """Linear MPC; see the module docstring for the options."""
+
+    Settings = MPCSettings
+
+    @classmethod
+    def from_settings(cls, name: str, s: MPCSettings, plant=None) -> MPC:
+        if plant is not None and getattr(plant, "type_name", None) != "two_link":
+            raise ScenarioError(f"controllers '{name}': type 'mpc' designs on the two-link arm's "
+                                f"model; the plant is {type(plant).__name__}")
+        return cls(model=s.model, horizon=s.horizon, control_horizon=s.control_horizon,
+                   sample_time=s.sample_time, q=s.q, r=s.r, disturbance=s.disturbance,
+                   x_op=s.x_op, u_max=s.u_max, du_max=s.du_max, plant=plant, name=name)
 
     n_states = 2
     discrete = True
 
-    def __init__(self, model: str = "jacobian", horizon: int = 10, control_horizon: int = 8,
-                 sample_time: float = 0.01, q=DEFAULT_Q, r=DEFAULT_R, disturbance: str = "none",
-                 x_op=(0.0, 0.0, math.pi / 2, 0.0), u_max=None, du_max=None,
+    def __init__(self, model: str = _D.model, horizon: int = _D.horizon,
+                 control_horizon: int = _D.control_horizon, sample_time: float = _D.sample_time,
+                 q=_D.q, r=_D.r, disturbance: str = _D.disturbance, x_op=_D.x_op,
+                 u_max=_D.u_max, du_max=_D.du_max,
                  plant: TwoLinkArm | None = None, name: str = "mpc") -> None:
         if not isinstance(model, str) or model not in MODELS:
             raise ValueError(f"mpc.model: must be one of {', '.join(MODELS)}, got {model!r}")

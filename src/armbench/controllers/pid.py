@@ -95,6 +95,56 @@ def layout(n_joints: int) -> tuple[tuple[str, int], ...]:
     return tuple((f"joint{j + 1}", 4) for j in range(n_joints)) + (("u_max", n_joints),)
 
 
+@dataclass(frozen=True)
+class PIDSettings:
+    """A scenario's ``[[controllers]]`` table for ``type = "pid"``: ``joint1``, ``joint2``,
+    ... (one table of :class:`PIDGains` per joint of the plant; default the paper's gains
+    on the two-link arm), ``sample_time`` (s, 0 = continuous) and ``u_max`` (N*m per joint,
+    a number for every joint; ``inf`` for none)."""
+
+    joints: tuple[PIDGains, ...] = PAPER_GAINS
+    sample_time: float = 0.0
+    u_max: tuple[float, ...] = (math.inf, math.inf)
+
+    @classmethod
+    def from_dict(cls, key: str, d: dict, ctx) -> PIDSettings:
+        from ..config import ScenarioError, no_unknown, number, table
+
+        nq = ctx.n_q
+        names = [f"joint{j + 1}" for j in range(nq)]
+        no_unknown(key, d, names + ["sample_time", "u_max"])
+        gains = []
+        for j, jn in enumerate(names):
+            default = cls.joints[j] if nq == len(cls.joints) else None
+            if jn not in d and default is None:
+                raise ScenarioError(f"{key}.{jn}: required (the default gains are for two joints; "
+                                    f"the plant has {nq})")
+            g = table(f"{key}.{jn}", d.get(jn, {}))
+            no_unknown(f"{key}.{jn}", g, ["kp", "ki", "kd", "n"])
+            base = default or PIDGains(0.0)
+            if default is None and "kp" not in g:
+                raise ScenarioError(f"{key}.{jn}.kp: required")
+            gains.append(PIDGains(
+                kp=number(f"{key}.{jn}.kp", g.get("kp", base.kp)),
+                ki=number(f"{key}.{jn}.ki", g.get("ki", base.ki)),
+                kd=number(f"{key}.{jn}.kd", g.get("kd", base.kd)),
+                n=number(f"{key}.{jn}.n", g.get("n", base.n), lo=0.0, lo_open=True)))
+        ts = number(f"{key}.sample_time", d.get("sample_time", cls.sample_time), lo=0.0)
+        um = d.get("u_max", [math.inf] * nq)
+        if not isinstance(um, list):
+            um = [um] * nq
+        if len(um) != nq:
+            raise ScenarioError(f"{key}.u_max: must be a list of {nq} numbers (N*m, inf for none)")
+        umax = tuple(number(f"{key}.u_max[{i}]", v, lo=0.0, lo_open=True, allow_inf=True)
+                     for i, v in enumerate(um))
+        return cls(tuple(gains), ts, umax)
+
+    def to_dict(self) -> dict:
+        out: dict = {f"joint{j + 1}": {"kp": g.kp, "ki": g.ki, "kd": g.kd, "n": g.n}
+                     for j, g in enumerate(self.joints)}
+        return {**out, "sample_time": self.sample_time, "u_max": list(self.u_max)}
+
+
 class PID(CompiledController):
     """One independent PID per joint; defaults are the paper's gains, continuous, no limits.
 
@@ -114,7 +164,8 @@ class PID(CompiledController):
     signal_names = ()
 
     def __init__(self, joint1: PIDGains = PAPER_GAINS[0], joint2: PIDGains = PAPER_GAINS[1],
-                 sample_time: float = 0.0, u_max=(math.inf, math.inf), name: str = "pid",
+                 sample_time: float = PIDSettings.sample_time, u_max=PIDSettings.u_max,
+                 name: str = "pid",
                  *, joints: tuple[PIDGains, ...] | None = None) -> None:
         if not (sample_time >= 0 and math.isfinite(sample_time)):
             raise ValueError(f"pid.sample_time: must be >= 0 s, got {sample_time}")
@@ -143,6 +194,12 @@ class PID(CompiledController):
         self._law = CompiledLaw(pid_law, np.array(params + list(self.u_max)), n_states=2 * nq,
                                 n_signals=0, discrete=False, z0=np.zeros(2 * nq),
                                 scalar=pid_lane if nq == 2 else None, layout=layout(nq), n_q=nq)
+
+    Settings = PIDSettings
+
+    @classmethod
+    def from_settings(cls, name: str, s: PIDSettings, plant=None) -> PID:
+        return cls(sample_time=s.sample_time, u_max=s.u_max, name=name, joints=s.joints)
 
     def compiled(self) -> CompiledLaw:
         return self._law

@@ -17,6 +17,7 @@ from dataclasses import astuple, dataclass, fields
 import numpy as np
 from numba import njit
 
+from ..config import ScenarioError, setting
 from .base import AuxHint, PlantKernel, joint_names
 
 __all__ = ["KERNEL", "N_PARAMS", "TwoLinkArm", "TwoLinkParams", "accel", "cos_sin_near",
@@ -202,6 +203,52 @@ def _dynamics_batch(x, u, d, p, out):
         out[i, :] = tmp
 
 
+_P = TwoLinkParams()
+
+
+@dataclass(frozen=True)
+class TwoLinkSettings:
+    """A scenario's ``[plant]`` for ``type = "two_link"``: :class:`TwoLinkParams` and
+    ``friction_eps`` (defaults: the paper's arm, ``sign()`` friction)."""
+
+    p1: float = setting(_P.p1, doc="kg*m^2")
+    p2: float = setting(_P.p2, doc="kg*m^2")
+    p3: float = setting(_P.p3, doc="kg*m^2")
+    p4: float = setting(_P.p4, doc="kg*m^2")
+    fv1: float = setting(_P.fv1, doc="N*m*s/rad")
+    fv2: float = setting(_P.fv2, doc="N*m*s/rad")
+    fc1: float = setting(_P.fc1, doc="N*m")
+    fc2: float = setting(_P.fc2, doc="N*m")
+    friction_eps: float = setting(0.0, lo=0.0, doc="rad/s; 0 = sign() friction")
+
+    def check(self, key: str, ctx) -> None:
+        try:
+            _ = self.params
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    @property
+    def params(self) -> TwoLinkParams:
+        return TwoLinkParams(*(getattr(self, f.name) for f in fields(TwoLinkParams)))
+
+    #: Quantities an ``[uncertainty]`` table may perturb, drawn in this order, and the
+    #: groups that perturb several at once (one factor).
+    UNCERTAIN = ("p1", "p2", "p3", "p4", "fv1", "fv2", "fc1", "fc2")
+    GROUPS = {"fv": ("fv1", "fv2"), "fc": ("fc1", "fc2")}
+    NONNEGATIVE = ("fv1", "fv2", "fc1", "fc2")
+
+    def uncertain_size(self, name: str) -> int:
+        return 1
+
+    def perturbed(self, factors: dict[str, float]) -> TwoLinkSettings:
+        """The settings with each named quantity multiplied by its factor; ``ValueError``
+        where that is no physical arm."""
+        kw = {f.name: getattr(self, f.name) * factors.get(f.name, 1.0) for f in fields(self)}
+        out = TwoLinkSettings(**kw)
+        _ = out.params           # raises ValueError for no physical arm
+        return out
+
+
 class TwoLinkArm:
     """The paper's arm; every method broadcasts over leading batch axes.
 
@@ -231,6 +278,12 @@ class TwoLinkArm:
 
     def __repr__(self) -> str:
         return f"TwoLinkArm({self.params!r}, friction_eps={self.friction_eps})"
+
+    Settings = TwoLinkSettings
+
+    @classmethod
+    def from_settings(cls, s: TwoLinkSettings) -> TwoLinkArm:
+        return cls(s.params, s.friction_eps)
 
     @property
     def packed(self) -> np.ndarray:

@@ -29,7 +29,7 @@ def _status_line(name: str, r) -> str:
 
 def _assumptions(st: PaperStudy) -> list[list[str]]:
     sc = st.scenario
-    d = {c.name: dict(c.settings) for c in sc.controllers}
+    d = {c.name: c.to_dict() for c in sc.controllers}
     fz = d.get(st.roles.get("fuzzy", ""), {})
     mp = d.get(st.roles.get("mpc", ""), {})
     rows = [

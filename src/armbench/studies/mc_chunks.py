@@ -63,15 +63,17 @@ class ChunkStore:
     def _check_rows(self, k: int, df) -> str | None:
         import numpy as np
 
-        from .montecarlo import METRIC_COLS
+        from .montecarlo import metric_cols
 
+        n = len(self.plan.scenario.get("x0", [0.0] * 4))
+        cols = metric_cols(n, n // 2)       # the plant's size (one input per joint)
         lo, hi = self.plan.chunk_range(k)
         want = (hi - lo) * len(self.controllers)
         for col in ("sample", "controller", "status", "step", "step_change", "iae_pos",
-                    *METRIC_COLS):
+                    *cols):
             if col not in df.columns:
                 return f"no column {col!r}"
-        numeric = ["sample", "step", "step_change", "iae_pos", *METRIC_COLS]
+        numeric = ["sample", "step", "step_change", "iae_pos", *cols]
         for col in numeric:
             if df[col].dtype.kind not in "fiu":
                 return f"column {col!r} is not numeric"
@@ -79,7 +81,7 @@ class ChunkStore:
         if bad:
             return f"unknown status {sorted(map(str, bad))[0]!r}"
         alive = (df["status"] != "diverged").to_numpy()
-        vals = df.loc[alive, ["iae_pos", *METRIC_COLS]].to_numpy(dtype=float)
+        vals = df.loc[alive, ["iae_pos", *cols]].to_numpy(dtype=float)
         if not np.all(np.isfinite(vals)):
             return "non-finite metrics in a run that did not diverge"
         if len(df) != want:

@@ -12,6 +12,13 @@ __all__ = ["preload", "summarize", "summary_markdown", "write_plots"]
 METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i in range(1, 5)]
 
 
+def metric_names(df) -> list[str]:
+    """The summarised columns of a results table: ``iae_pos`` and each state's IAE, ITAE."""
+    cols = [c for c in df.columns if c.startswith(("IAE_e", "ITAE_e"))]
+    return ["iae_pos"] + sorted((c for c in cols if c.startswith("IAE")), key=lambda c: int(c[5:])) \
+        + sorted((c for c in cols if c.startswith("ITAE")), key=lambda c: int(c[6:]))
+
+
 def preload() -> None:
     """Import what the summary and the plots need (scipy.stats, matplotlib with Agg).
 
@@ -70,8 +77,9 @@ def summarize(df, seed: int = 0) -> dict:
             rec["step"] = float(d["step"].iloc[0])
             rec["step_change_max"] = float(np.max(fin)) if fin.size else None
             rec["check_diverged"] = int(ch.size - fin.size)   # bounded, but not at 2 h
-        cis = _boot_cis(ok[METRICS].to_numpy(dtype=float), rng)
-        for m, (lo, hi) in zip(METRICS, cis, strict=True):
+        names = metric_names(df)
+        cis = _boot_cis(ok[names].to_numpy(dtype=float), rng)
+        for m, (lo, hi) in zip(names, cis, strict=True):
             x = ok[m].to_numpy(dtype=float)
             if x.size == 0:
                 rec["metrics"][m] = None

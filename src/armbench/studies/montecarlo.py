@@ -48,8 +48,14 @@ from .uncertainty import draw_arm
 __all__ = ["ClusterError", "MonteCarloPlan", "plan", "run_chunk", "run_montecarlo",
            "start_local_cluster"]
 
-METRIC_COLS = [f"{m}_e{i + 1}" for m in ("IAE", "ITAE", "ISE", "ITSE") for i in range(4)] + \
-    ["peak_u1", "peak_u2", "effort_u1", "effort_u2"]
+def metric_cols(nx: int = 4, nu: int = 2) -> list[str]:
+    """The metric columns of a sample's row, for a plant of ``nx`` states, ``nu`` inputs."""
+    return ([f"{m}_e{i + 1}" for m in ("IAE", "ITAE", "ISE", "ITSE") for i in range(nx)]
+            + [f"peak_u{j + 1}" for j in range(nu)] + [f"effort_u{j + 1}" for j in range(nu)])
+
+
+#: The metric columns for the two-link arm.
+METRIC_COLS = metric_cols()
 
 
 @dataclass(frozen=True)
@@ -165,7 +171,7 @@ def _plan_one(sc: Scenario, c, step: float | None, integ):
                     "checked like every sample")
     if not _divides(sc.t_final, h):
         raise ScenarioError(f"--step: {h:g} s must divide t_final = {sc.t_final:g} s")
-    ts = float(dict(c.settings).get("sample_time", 0.0))
+    ts = c.sample_time
     if ts and not (_divides(ts, h) and _divides(ts, 2 * h if _divides(sc.t_final, 2 * h) else h / 2)):
         raise ScenarioError(f"--step: {h:g} s (and its check step) must divide controllers "
                             f"'{c.name}' sample_time = {ts:g} s")
@@ -176,11 +182,10 @@ def _plan_one(sc: Scenario, c, step: float | None, integ):
 
 def _table_check(sc: Scenario, spec, ctrl, h: float) -> dict:
     """How far a tabulated fuzzy controller moves the nominal run from exact inference."""
-    from ..controllers.registry import TYPES
+    import dataclasses
 
-    settings = dict(spec.settings)
-    settings["inference"] = "exact"
-    exact = TYPES["fuzzy"].build(spec.name, settings)
+    exact = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings,
+                                                                   inference="exact")).build()
     runs = [simulate(sc.plant.build(), cc, sc.reference.build(), sc.disturbance.build(),
                      sc.t_final, x0=sc.x0, integrator=RK4(h, check=False), record_dt=sc.t_final)
             for cc in (ctrl, exact)]
@@ -193,6 +198,8 @@ def _table_check(sc: Scenario, spec, ctrl, h: float) -> dict:
 
 
 def _perturbed_disturbance(base: np.ndarray, amp, omega, phase) -> Signal:
+    """The disturbance program with each input's channel scaled, sped up and shifted
+    (``base`` has one channel per term: no term on every channel)."""
     prog = base.copy()
     for row in prog:
         j = int(row[P.CHANNEL])
@@ -204,14 +211,17 @@ def _perturbed_disturbance(base: np.ndarray, amp, omega, phase) -> Signal:
 
 
 def sample_inputs(sc: Scenario, unc: dict, seed: int, lo: int, hi: int):
-    """Packed plant parameters ``(n, 9)``, disturbances and initial states of samples lo..hi-1."""
-    base = sc.plant.params
-    prog = sc.disturbance.build().program
+    """Packed plant parameters ``(n, n_params)``, disturbances and initial states of
+    samples lo..hi-1."""
+    base = sc.plant.settings
+    plant = sc.plant.build()
+    nu = plant.n_u
+    prog = sc.disturbance.build().scale(*(1.0,) * nu).program
     packed, dists, x0s, draws = [], [], [], []
     for i in range(lo, hi):
-        params, dr, redraws = draw_arm(unc, seed, i, base)
+        params, dr, redraws = draw_arm(unc, seed, i, base, n_q=plant.n_q, n_u=nu)
         dr.plant_factors["redraws"] = float(redraws)
-        packed.append(params.packed(sc.plant.friction_eps))
+        packed.append(sc.plant.packed(params))
         dists.append(_perturbed_disturbance(prog, dr.amplitude, dr.omega, dr.phase))
         x0s.append(np.asarray(sc.x0) + np.asarray(dr.x0_offset))
         draws.append(dr)
@@ -236,9 +246,11 @@ def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, floa
     unc = dict(sc.uncertainty)
     packed, dists, x0s, draws = sample_inputs(sc, unc, seed, lo, hi)
     rows = []
+    plant = sc.plant.build()
+    nx, nu = 2 * plant.n_q, plant.n_u
     for c in sc.controllers:
-        ctrl = c.build(sc.plant.build())
-        runs = [simulate_batch(packed, ctrl, sc.reference.build(), dists, sc.t_final,
+        ctrl = c.build(plant)
+        runs = [simulate_batch((plant, packed), ctrl, sc.reference.build(), dists, sc.t_final,
                                x0=x0s, integrator=RK4(hh, check=False), record_dt=sc.t_final)
                 for hh in (steps[c.name], check_steps[c.name])]
         br, bc = runs
@@ -257,21 +269,25 @@ def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, floa
                    "diverged_at": float(br.diverged_at[k]), "step": steps[c.name],
                    "step_change": ch}
             for m in ("IAE", "ITAE", "ISE", "ITSE"):
-                for i in range(4):
+                for i in range(nx):
                     rec[f"{m}_e{i + 1}"] = float(br.metrics[m][k, i])
-            for j in range(2):
+            for j in range(nu):
                 rec[f"peak_u{j + 1}"] = float(br.metrics["peak_u"][k, j])
                 rec[f"effort_u{j + 1}"] = float(br.metrics["effort"][k, j])
             dr = draws[k]
             for p, f in dr.plant_factors.items():
-                rec["redraws" if p == "redraws" else f"factor_{p}"] = f
-            for j in range(2):
+                if isinstance(f, np.ndarray):       # one factor per link
+                    for i, v in enumerate(f):
+                        rec[f"factor_{p}_{i + 1}"] = float(v)
+                else:
+                    rec["redraws" if p == "redraws" else f"factor_{p}"] = f
+            for j in range(nu):
                 rec[f"d_amplitude{j + 1}"] = dr.amplitude[j]
                 rec[f"d_omega{j + 1}"] = dr.omega[j]
                 rec[f"d_phase{j + 1}"] = dr.phase[j]
             rows.append(rec)
     df = pd.DataFrame(rows)
-    df["iae_pos"] = df["IAE_e1"] + df["IAE_e3"]
+    df["iae_pos"] = sum(df[f"IAE_e{2 * j + 1}"] for j in range(nx // 2))
     return df
 
 

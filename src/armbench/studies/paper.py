@@ -170,11 +170,11 @@ def _linear_forensics(sc: Scenario) -> dict:
 
 def _robustness(sc: Scenario, names, n: int, seed: int, step: float) -> dict:
     """Paired perturbed arms (each parameter uniform +-20 %): IAE sums per controller."""
-    base = sc.plant.params
+    base = sc.plant.settings
     packed = []
     for i in range(n):
         params, _, _ = draw_arm(UNCERTAINTY, seed, i, base)
-        packed.append(params.packed(sc.plant.friction_eps))
+        packed.append(sc.plant.packed(params))
     packed = np.array(packed)
     out = {}
     for name in names:

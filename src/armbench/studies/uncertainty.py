@@ -22,26 +22,42 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "Draws", "draw", "draw_arm", "resolve_uncertainty"]
+from ..config import ScenarioError, number
 
-_PLANT = ("p1", "p2", "p3", "p4", "fv1", "fv2", "fc1", "fc2")
-_GROUPS = {"fv": ("fv1", "fv2"), "fc": ("fc1", "fc2")}
-QUANTITIES = _PLANT + tuple(_GROUPS) + (
-    "disturbance_amplitude", "disturbance_omega", "disturbance_phase", "x0")
+__all__ = ["QUANTITIES", "Draws", "draw", "draw_arm", "quantities", "resolve_uncertainty"]
+
+_SIGNALS = ("disturbance_amplitude", "disturbance_omega", "disturbance_phase", "x0")
 _DISTS = {"uniform": ("rel", "abs"), "normal": ("rel", "abs"), "lognormal": ("sigma",)}
 
 
-def resolve_uncertainty(d: Any) -> dict:
-    """Validate an ``[uncertainty]`` table; returns it with every spread explicit."""
-    from .scenario import ScenarioError, _number
+def _two_link():
+    from ..plants.two_link import TwoLinkSettings
 
+    return TwoLinkSettings()
+
+
+def quantities(plant_settings=None) -> tuple[str, ...]:
+    """The quantities an ``[uncertainty]`` table may name for a plant's settings, in the
+    order they are drawn: the plant's (its ``UNCERTAIN`` and ``GROUPS``), then the
+    disturbance's and the initial state's."""
+    s = plant_settings if plant_settings is not None else _two_link()
+    return tuple(getattr(s, "UNCERTAIN", ())) + tuple(getattr(s, "GROUPS", {})) + _SIGNALS
+
+
+#: The quantities of the two-link arm.
+QUANTITIES = quantities()
+
+
+def resolve_uncertainty(d: Any, plant_settings=None, n_q: int = 2, n_u: int = 2) -> dict:
+    """Validate an ``[uncertainty]`` table; returns it with every spread explicit."""
     if not isinstance(d, dict):
         raise ScenarioError("uncertainty: must be a table")
+    allowed_q = quantities(plant_settings)
     out = {}
     for q, spec in d.items():
         key = f"uncertainty.{q}"
-        if q not in QUANTITIES:
-            raise ScenarioError(f"{key}: unknown quantity (allowed: {', '.join(QUANTITIES)})")
+        if q not in allowed_q:
+            raise ScenarioError(f"{key}: unknown quantity (allowed: {', '.join(allowed_q)})")
         if not isinstance(spec, dict):
             raise ScenarioError(f"{key}: must be a table like {{ dist = \"uniform\", rel = 0.1 }}")
         dist = spec.get("dist")
@@ -57,9 +73,8 @@ def resolve_uncertainty(d: Any) -> dict:
             raise ScenarioError(f"{key}: give exactly one of {', '.join(allowed)}")
         s = spreads[0]
         hi = 0.99 if (dist == "uniform" and s == "rel") else None
-        val = _number(f"{key}.{s}", spec[s], lo=0.0, hi=hi)
-        if s == "abs" and q in _PLANT + tuple(_GROUPS) + ("disturbance_amplitude",
-                                                          "disturbance_omega"):
+        val = number(f"{key}.{s}", spec[s], lo=0.0, hi=hi)
+        if s == "abs" and q not in ("disturbance_phase", "x0"):
             raise ScenarioError(f"{key}.abs: {q} takes a relative spread (rel) or lognormal sigma")
         if s != "abs" and q in ("disturbance_phase", "x0"):
             raise ScenarioError(f"{key}: {q} takes an absolute spread (abs)")
@@ -71,11 +86,11 @@ def resolve_uncertainty(d: Any) -> dict:
 class Draws:
     """One sample's perturbations: plant factors, disturbance factors, offsets."""
 
-    plant_factors: dict[str, float]
-    amplitude: tuple[float, float]
-    omega: tuple[float, float]
-    phase: tuple[float, float]
-    x0_offset: tuple[float, float, float, float]
+    plant_factors: dict[str, Any]
+    amplitude: tuple[float, ...]
+    omega: tuple[float, ...]
+    phase: tuple[float, ...]
+    x0_offset: tuple[float, ...]
 
 
 def _one(rng: np.random.Generator, spec: dict, size: int) -> np.ndarray:
@@ -91,60 +106,63 @@ def _one(rng: np.random.Generator, spec: dict, size: int) -> np.ndarray:
     return np.exp(rng.normal(0.0, spec["sigma"], size))
 
 
-def draw(unc: dict, seed: int, index: int, attempt: int = 0) -> Draws:
+def draw(unc: dict, seed: int, index: int, attempt: int = 0, plant_settings=None,
+         n_q: int = 2, n_u: int = 2) -> Draws:
     """The perturbations of sample ``index`` for base ``seed`` (independent of chunking).
 
     ``attempt > 0`` gives the redraws used by :func:`draw_arm`.
     """
+    ps = plant_settings if plant_settings is not None else _two_link()
     key = [seed, index] if attempt == 0 else [seed, index, attempt]
     rng = np.random.default_rng(np.random.SeedSequence(key))
-    factors = {p: 1.0 for p in _PLANT}
-    amp = om = (1.0, 1.0)
-    ph = (0.0, 0.0)
-    x0 = (0.0, 0.0, 0.0, 0.0)
+    own = tuple(getattr(ps, "UNCERTAIN", ()))
+    groups = dict(getattr(ps, "GROUPS", {}))
+    factors: dict[str, Any] = {p: 1.0 for p in own}
+    amp = om = (1.0,) * n_u
+    ph = (0.0,) * n_u
+    x0 = (0.0,) * (2 * n_q)
     # a fixed order, so adding a quantity never changes the draws of the others' order
-    for q in QUANTITIES:
+    for q in quantities(ps):
         if q not in unc:
             continue
         spec = unc[q]
-        if q in _PLANT:
-            factors[q] = float(_one(rng, spec, 1)[0])
-        elif q in _GROUPS:
+        if q in own:
+            size = ps.uncertain_size(q)
+            v = _one(rng, spec, size)
+            factors[q] = float(v[0]) if size == 1 else v
+        elif q in groups:
             v = float(_one(rng, spec, 1)[0])
-            for p in _GROUPS[q]:
+            for p in groups[q]:
                 factors[p] *= v
         elif q == "disturbance_amplitude":
-            amp = tuple(float(a) for a in _one(rng, spec, 2))
+            amp = tuple(float(a) for a in _one(rng, spec, n_u))
         elif q == "disturbance_omega":
-            om = tuple(float(a) for a in _one(rng, spec, 2))
+            om = tuple(float(a) for a in _one(rng, spec, n_u))
         elif q == "disturbance_phase":
-            ph = tuple(float(a) for a in _one(rng, spec, 2))
+            ph = tuple(float(a) for a in _one(rng, spec, n_u))
         elif q == "x0":
-            x0 = tuple(float(a) for a in _one(rng, spec, 4))
-    for p in ("fv1", "fv2", "fc1", "fc2"):
-        factors[p] = max(factors[p], 0.0)
-    return Draws(factors, amp, om, ph, x0)  # type: ignore[arg-type]
+            x0 = tuple(float(a) for a in _one(rng, spec, 2 * n_q))
+    for p in getattr(ps, "NONNEGATIVE", ()):
+        factors[p] = np.maximum(factors[p], 0.0) if isinstance(factors[p], np.ndarray) \
+            else max(factors[p], 0.0)
+    return Draws(factors, amp, om, ph, x0)
 
 
+def draw_arm(unc: dict, seed: int, index: int, base, max_attempts: int = 100,
+             n_q: int = 2, n_u: int = 2):
+    """A physically valid perturbed plant for sample ``index``: ``(settings, draws,
+    redraws)`` from the plant's settings ``base``.
 
-def draw_arm(unc: dict, seed: int, index: int, base, max_attempts: int = 100):
-    """A physically valid perturbed arm for sample ``index``: ``(params, draws, redraws)``.
-
-    A draw whose inertia matrix would not be positive definite for every ``q2`` (no real
-    arm has it) is redrawn, deterministically, and the number of redraws is returned so
-    that it can be reported: the sampled distribution is the declared one truncated to
-    physical arms.
+    A draw that is no physical arm (for the two-link arm: an inertia matrix not
+    positive definite for every ``q2``) is redrawn, deterministically, and the number
+    of redraws is returned so that it can be reported: the sampled distribution is the
+    declared one truncated to physical arms.
     """
-    from ..plants.two_link import TwoLinkParams
-
     for attempt in range(max_attempts):
-        dr = draw(unc, seed, index, attempt)
-        kw = {k: getattr(base, k) * f for k, f in dr.plant_factors.items()}
+        dr = draw(unc, seed, index, attempt, base, n_q, n_u)
         try:
-            return TwoLinkParams(**kw), dr, attempt
+            return base.perturbed(dr.plant_factors), dr, attempt
         except ValueError:
             continue
-    from .scenario import ScenarioError
-
     raise ScenarioError(f"uncertainty: sample {index} found no physical arm in {max_attempts} "
                         "draws; narrow the distributions")

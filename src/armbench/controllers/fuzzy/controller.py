@@ -12,6 +12,7 @@ from .fis import read_fis
 from .law import fuzzy_law, fuzzy_table_lane, fuzzy_table_law
 from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
+from .settings import FuzzySettings
 from .table import build_table
 
 __all__ = ["FuzzyGainScheduler"]
@@ -41,9 +42,11 @@ class FuzzyGainScheduler(CompiledController):
     n_states = 0
     signal_names = ("K1", "K3", "no_fire")
 
-    def __init__(self, systems: tuple[FIS, ...] | None = None, schedule_on: str = "state",
-                 sample_time: float = 0.0, name: str = "fuzzy", inference: str = "exact",
-                 table_points: int = 513) -> None:
+    def __init__(self, systems: tuple[FIS, ...] | None = None,
+                 schedule_on: str = FuzzySettings.schedule_on,
+                 sample_time: float = FuzzySettings.sample_time, name: str = "fuzzy",
+                 inference: str = FuzzySettings.inference,
+                 table_points: int = FuzzySettings.table_points) -> None:
         systems = tuple(systems) if systems is not None else paper_systems()
         if schedule_on not in ("state", "error"):
             raise ValueError(f"fuzzy.schedule_on: must be 'state' or 'error', got {schedule_on!r}")
@@ -109,6 +112,27 @@ class FuzzyGainScheduler(CompiledController):
     def from_fis(cls, *paths: str | Path, **kw) -> FuzzyGainScheduler:
         """Schedulers read from MATLAB .fis files (one or two)."""
         return cls(tuple(read_fis(p) for p in paths), **kw)
+
+    Settings = FuzzySettings
+
+    @classmethod
+    def from_settings(cls, name: str, s: FuzzySettings, plant=None) -> FuzzyGainScheduler:
+        from ...config import ScenarioError
+
+        opts = {"mode": s.mode, "n_points": s.n_points}
+        kw = {"schedule_on": s.schedule_on, "sample_time": s.sample_time, "name": name,
+              "inference": s.inference, "table_points": s.table_points}
+        try:
+            if s.fis is not None:
+                return cls(tuple(read_fis(p, **opts) for p in s.fis), **kw)
+            design = FuzzyDesign(s.q_range, s.qdot_range, s.k1_range, s.k3_range)
+            return cls.from_design(design, **opts, **kw)
+        except ValueError as e:
+            raise ScenarioError(f"controllers.{name}: {e}") from None
+
+    @staticmethod
+    def input_files(s: FuzzySettings) -> list[str]:
+        return s.input_files()
 
     def compiled(self) -> CompiledLaw:
         return self._law

@@ -9,6 +9,7 @@ layout; every method here calls its compiled kernels).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -57,6 +58,96 @@ def _scalar(name: str, value: Any, unit: str) -> float:
     if not (ok and math.isfinite(value) and value >= 0):
         raise ValueError(f"plant.{name}: must be a finite number >= 0 {unit}, got {_show(value)}")
     return float(value)
+
+
+_KERNELS: dict[int, PlantKernel] = {}
+
+
+def _kernel(n: int) -> PlantKernel:
+    """One kernel handle per number of links (arms of one size share their loops)."""
+    if n not in _KERNELS:
+        _KERNELS[n] = PlantKernel(xdot=K.planar_xdot, n_q=n, n_u=n, n_params=K.n_params(n),
+                                  n_work=K.n_work(n))
+    return _KERNELS[n]
+
+
+_PER_LINK = ("masses", "lengths", "inertias", "viscous", "coulomb")
+
+
+@dataclass(frozen=True)
+class PlanarArmSettings:
+    """A scenario's ``[plant]`` for ``type = "planar_arm"``: the constructor's arguments
+    of :class:`PlanarArm` (``masses``, ``lengths``, ``coms``, ``inertias`` required;
+    friction zero and the plane horizontal by default)."""
+
+    masses: tuple[float, ...]
+    lengths: tuple[float, ...]
+    coms: tuple[tuple[float, float], ...]
+    inertias: tuple[float, ...]
+    viscous: tuple[float, ...] | None = None
+    coulomb: tuple[float, ...] | None = None
+    gravity: float = 0.0
+    friction_eps: float = 0.0
+
+    @classmethod
+    def from_dict(cls, key: str, d: dict, ctx) -> PlanarArmSettings:
+        from ...config import ScenarioError, no_unknown, number
+
+        no_unknown(key, d, [f.name for f in fields(cls)])
+        for k in ("masses", "lengths", "coms", "inertias"):
+            if k not in d:
+                raise ScenarioError(f"{key}.{k}: required for type 'planar_arm' (one per link)")
+
+        def nums(k, v):
+            if not isinstance(v, list) or not v:
+                raise ScenarioError(f"{key}.{k}: must be a list of numbers, one per link")
+            return tuple(number(f"{key}.{k}[{i}]", a) for i, a in enumerate(v))
+
+        kw: dict[str, Any] = {k: nums(k, d[k]) for k in _PER_LINK if k in d}
+        coms = d["coms"]
+        if not isinstance(coms, list) or not all(isinstance(c, list) and len(c) == 2 for c in coms):
+            raise ScenarioError(f"{key}.coms: must be a list of [along, across] pairs (m), one per link")
+        kw["coms"] = tuple((number(f"{key}.coms[{i}][0]", a), number(f"{key}.coms[{i}][1]", b))
+                           for i, (a, b) in enumerate(coms))
+        for k in ("gravity", "friction_eps"):
+            if k in d:
+                kw[k] = number(f"{key}.{k}", d[k], lo=0.0)
+        out = cls(**kw)
+        try:
+            out.build()
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+        return out
+
+    def to_dict(self) -> dict:
+        n = len(self.masses)
+        zeros = [0.0] * n
+        return {"masses": list(self.masses), "lengths": list(self.lengths),
+                "coms": [list(c) for c in self.coms], "inertias": list(self.inertias),
+                "viscous": list(self.viscous) if self.viscous is not None else zeros,
+                "coulomb": list(self.coulomb) if self.coulomb is not None else zeros,
+                "gravity": self.gravity, "friction_eps": self.friction_eps}
+
+    def build(self) -> PlanarArm:
+        return PlanarArm(**self.to_dict())
+
+    #: Quantities an ``[uncertainty]`` table may perturb (one factor per link each).
+    UNCERTAIN = _PER_LINK
+    GROUPS = {}  # noqa: RUF012
+    NONNEGATIVE = ("viscous", "coulomb")
+
+    def uncertain_size(self, name: str) -> int:
+        return len(self.masses)
+
+    def perturbed(self, factors: dict) -> PlanarArmSettings:
+        """Each per-link quantity times its factors; ``ValueError`` where that is no arm."""
+        d = self.to_dict()
+        kw = {k: tuple(float(v) * float(f) for v, f in
+                       zip(d[k], np.broadcast_to(factors.get(k, 1.0), (len(d[k]),)), strict=True))
+              for k in _PER_LINK}
+        out = PlanarArmSettings(**{**d, **kw, "coms": tuple(tuple(c) for c in d["coms"])})
+        out.build()
+        return out
 
 
 class PlanarArm:
@@ -123,8 +214,14 @@ class PlanarArm:
         packed = np.concatenate([[n, self.gravity, self.friction_eps], links.ravel()])
         packed.setflags(write=False)
         self._packed = packed
-        self._kernel = PlantKernel(xdot=K.planar_xdot, n_q=n, n_u=n, n_params=K.n_params(n),
-                                   n_work=K.n_work(n))
+        self._kernel = _kernel(n)
+
+    type_name = "planar_arm"
+    Settings = PlanarArmSettings
+
+    @classmethod
+    def from_settings(cls, s: PlanarArmSettings) -> PlanarArm:
+        return s.build()
 
     # -- the protocol ------------------------------------------------------------------
 
