@@ -29,7 +29,8 @@ def _report(name: str, r) -> None:
     s = r.summary()
     iae = "n/a" if s["IAE"] is None else " ".join(f"{v:.4g}" for v in s["IAE"])
     extra = f" at t = {r.diverged_at:g} s" if r.diverged_at is not None else ""
-    say(f"{name}: {r.status.value}{extra}, step {r.step:g} s, IAE e1..e4 = {iae}")
+    n = len(s["IAE"]) if s["IAE"] is not None else len(r.state_names)
+    say(f"{name}: {r.status.value}{extra}, step {r.step:g} s, IAE e1..e{n} = {iae}")
     for w in r.warnings:
         say(f"{name}: warning: {w}")
 

@@ -57,12 +57,9 @@ def montecarlo(
     sc = _scenario(scenario)
     check_output(out_dir, "montecarlo", _inputs(scenario, sc))
     if not sc.uncertainty:
-        from .studies.paper import UNCERTAINTY
-        from .studies.scenario import Scenario
+        from .studies.uncertainty import default_uncertainty
 
-        d = sc.to_dict()
-        d["uncertainty"] = UNCERTAINTY
-        sc = Scenario.from_dict(d)
+        sc = sc.replace(uncertainty=default_uncertainty(sc.plant.settings))
         say("no [uncertainty] in the scenario: every parameter uniform +-20 %")
     if step is not None:
         from .limits import check_steps
@@ -120,7 +117,7 @@ def montecarlo(
     for c, r in s["controllers"].items():
         m = r["metrics"]["iae_pos"]
         txt = "all diverged" if m is None else (
-            f"IAE(e1)+IAE(e3) mean {m['mean']:.4g} [{m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}]")
+            f"{s['iae_pos']} mean {m['mean']:.4g} [{m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}]")
         nc = f", {r['not_converged']} not converged" if r["not_converged"] else ""
         say(f"{c}: {r['diverged']}/{r['n']} diverged{nc}; {txt}")
     say(s["verdict"])

@@ -1,8 +1,10 @@
 """The controller protocol.
 
 A controller maps ``(t, x, x_d, z)`` to a torque ``u`` for a batch of arms: ``x`` and
-``x_d`` have shape ``(B, 4)`` in the order ``[q1, q1dot, q2, q2dot]``, ``z`` is the
-controller's own state ``(B, n_states)`` and ``u`` has shape ``(B, 2)`` (N*m).
+``x_d`` have shape ``(B, 2 n_q)`` in the order ``[q1, q1dot, q2, q2dot, ...]``, ``z`` is
+the controller's own state ``(B, n_states)`` and ``u`` has shape ``(B, n_u)`` (N*m).  A
+``step`` with a keyword parameter ``a_d`` also receives the reference's accelerations
+``(B, n_q)`` (computed-torque and sliding-mode laws need them).
 
 ``sample_time`` is ``0.0`` for a continuous controller, evaluated at every
 integrator stage (Simulink semantics); then ``step`` returns ``(u, dz/dt)`` and the
@@ -12,8 +14,10 @@ sets ``z`` to what ``step`` returned.  With ``discrete = False`` a sampled contr
 returns ``dz/dt`` and the engine applies a forward-Euler update; with
 ``discrete = True`` it returns the next state directly.
 
-Built-in controllers also expose a :class:`CompiledLaw`, the same law as a numba
-kernel for one arm; the engine uses it for speed, and their ``step`` calls it too.
+A controller may also expose a :class:`CompiledLaw`, the same law as a numba kernel
+for one arm; the engine then runs it in a compiled loop, and the built-in
+controllers' ``step`` calls it too.  Python and compiled controllers follow this one
+protocol.
 """
 
 from __future__ import annotations
@@ -176,8 +180,11 @@ def _no_writes(ctrl, method: str, given, originals) -> None:
                              "copy before modifying")
 
 
-def check_controller(ctrl: Any, batch: int = 3) -> None:
+def check_controller(ctrl: Any, batch: int = 3, plant: Any = None) -> None:
     """Validate a controller against the protocol; raise ``TypeError`` or ``ValueError``.
+
+    The states and torques are sized by ``plant`` (default: the controller's ``n_q``
+    joints if it declares them, else two).
 
     Checks the attributes and their types, the shapes ``reset``, ``step`` and
     ``signals`` return for a batch, finiteness at a nominal state, that ``step`` and
@@ -198,17 +205,19 @@ def check_controller(ctrl: Any, batch: int = 3) -> None:
     if z.shape != (batch, ctrl.n_states):
         raise ValueError(f"{ctrl.name}: reset({batch}) must return shape "
                          f"{(batch, ctrl.n_states)}, got {z.shape}")
+    nq = plant.n_q if plant is not None else getattr(ctrl, "n_q", 2)
+    nu = plant.n_u if plant is not None else getattr(ctrl, "n_inputs", nq)
     rng = np.random.default_rng(0)
-    x = rng.normal(0.0, 0.5, (batch, 4))
-    xd = rng.normal(0.0, 0.5, (batch, 4))
+    x = rng.normal(0.0, 0.5, (batch, 2 * nq))
+    xd = rng.normal(0.0, 0.5, (batch, 2 * nq))
     args = [x.copy(), xd.copy(), z.copy()]
     out = ctrl.step(0.0, *args)
     _no_writes(ctrl, "step", args, (x, xd, z))
     if not (isinstance(out, tuple) and len(out) == 2):
         raise TypeError(f"{ctrl.name}: step must return a tuple (u, z_out)")
     u, zo = (np.asarray(a) for a in out)
-    if u.shape != (batch, 2):
-        raise ValueError(f"{ctrl.name}: step must return u of shape {(batch, 2)}, got {u.shape}")
+    if u.shape != (batch, nu):
+        raise ValueError(f"{ctrl.name}: step must return u of shape {(batch, nu)}, got {u.shape}")
     if zo.shape != (batch, ctrl.n_states):
         raise ValueError(f"{ctrl.name}: step must return z_out of shape "
                          f"{(batch, ctrl.n_states)}, got {zo.shape}")

@@ -104,7 +104,7 @@ class PIDSettings:
 
     joints: tuple[PIDGains, ...] = PAPER_GAINS
     sample_time: float = 0.0
-    u_max: tuple[float, ...] = (math.inf, math.inf)
+    u_max: float | tuple[float, ...] = math.inf       # one for every joint, or one per joint
 
     @classmethod
     def from_dict(cls, key: str, d: dict, ctx) -> PIDSettings:
@@ -142,7 +142,8 @@ class PIDSettings:
     def to_dict(self) -> dict:
         out: dict = {f"joint{j + 1}": {"kp": g.kp, "ki": g.ki, "kd": g.kd, "n": g.n}
                      for j, g in enumerate(self.joints)}
-        return {**out, "sample_time": self.sample_time, "u_max": list(self.u_max)}
+        um = self.u_max if isinstance(self.u_max, tuple) else (self.u_max,) * len(self.joints)
+        return {**out, "sample_time": self.sample_time, "u_max": list(um)}
 
 
 class PID(CompiledController):

@@ -34,6 +34,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import textwrap
 import threading
 import types
 from collections.abc import Callable, Iterable
@@ -93,7 +94,7 @@ def inlined(fn):
 
 def _template_globals(fn) -> set[str]:
     """The global names a template function reads (not the attributes it uses)."""
-    tree = ast.parse(inspect.getsource(fn))
+    tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
     local = set(inspect.signature(fn).parameters)
     for node in ast.walk(tree):
         if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
@@ -117,7 +118,7 @@ def build_module(name: str, templates: Iterable[Callable], entry: str,
     parts += [f"{k} = {int(v)}\n" for k, v in constants.items()]
     for fn in templates:
         parts.append("\n\n" + (decorator if fn.__name__ == entry else _INLINE))
-        parts.append(inspect.getsource(fn))
+        parts.append(textwrap.dedent(inspect.getsource(fn)))
     if aliases:
         parts.append("\n\n" + "".join(f"{k} = {v}\n" for k, v in aliases.items()))
     text = "".join(parts)

@@ -98,7 +98,8 @@ def check_plant(plant: Any, batch: int = 5, seed: int = 0) -> None:
     Checks the sizes and names, the packed parameters, that ``dynamics`` broadcasts
     and is finite at random states, that the compiled kernel (plain and, if given, its
     ``aux`` form) agrees with ``dynamics``, that ``qdot`` is the derivative of ``q``, and
-    where the plant has a ``mass_matrix``, that it is symmetric positive definite.
+    where the plant has a ``mass_matrix(q)`` (``(B, n_q)`` to ``(B, n_q, n_q)``), that it
+    is symmetric positive definite.
     """
     name = type(plant).__name__
     for attr in ("n_q", "n_u", "state_names", "input_names", "packed", "kernel", "dynamics"):
@@ -140,7 +141,7 @@ def check_plant(plant: Any, batch: int = 5, seed: int = 0) -> None:
                              f"(largest difference {np.max(np.abs(out - f[b])):.3g})")
     if k.aux is not None:
         _check_aux(name, k, x, u, d, p, w, f)
-    if hasattr(plant, "mass_matrix"):
+    if hasattr(plant, "mass_matrix") and getattr(plant, "mass_matrix_of_q", True):
         m = np.asarray(plant.mass_matrix(x[:, 0::2]))
         if m.shape != (batch, nq, nq):
             raise ValueError(f"{name}: mass_matrix must map (B, {nq}) to (B, {nq}, {nq}), got {m.shape}")

@@ -269,6 +269,7 @@ class TwoLinkArm:
     input_names = ("u1", "u2")
     kernel = KERNEL
     type_name = "two_link"
+    mass_matrix_of_q = False         # mass_matrix takes q2 alone (the paper's eq. 3)
 
     def __init__(self, params: TwoLinkParams | None = None, friction_eps: float = 0.0) -> None:
         if not (friction_eps >= 0.0 and math.isfinite(friction_eps)):

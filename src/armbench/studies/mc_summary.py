@@ -55,6 +55,12 @@ def _boot_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000, level: floa
     return _boot_cis(np.asarray(x, dtype=float)[:, None], rng, n, level)[0]
 
 
+def position_label(df) -> str:
+    """``IAE(e1)+IAE(e3)+...``: what ``iae_pos`` sums, the IAE of each joint's position."""
+    nx = sum(1 for c in df.columns if c.startswith("IAE_e"))
+    return "+".join(f"IAE(e{2 * j + 1})" for j in range(max(nx // 2, 1)))
+
+
 def summarize(df, seed: int = 0) -> dict:
     """Per controller and metric: counts, mean with bootstrap 95 % interval, quantiles;
     paired comparisons on IAE(e1)+IAE(e3); and which controller is most robust."""
@@ -62,7 +68,8 @@ def summarize(df, seed: int = 0) -> dict:
 
     rng = np.random.default_rng(seed)
     ctrls = list(dict.fromkeys(df["controller"]))
-    out: dict = {"controllers": {}, "paired": [], "n_samples": int(df["sample"].nunique())}
+    out: dict = {"controllers": {}, "paired": [], "n_samples": int(df["sample"].nunique()),
+                 "iae_pos": position_label(df)}
     if "redraws" in df:
         per = df.groupby("sample")["redraws"].first()
         out["redrawn_samples"] = int((per > 0).sum())
@@ -116,7 +123,7 @@ def summarize(df, seed: int = 0) -> dict:
     out["all_diverged"] = [c for c in ctrls if out["controllers"][c]["metrics"]["iae_pos"] is None]
     out["verdict"] = (
         f"most robust: {ranking[0]} ({top['diverged']} of {top['n']} samples diverged; "
-        f"IAE(e1)+IAE(e3) mean {m['mean']:.4g} [95 % CI {m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}], "
+        f"{out['iae_pos']} mean {m['mean']:.4g} [95 % CI {m['ci95'][0]:.4g}, {m['ci95'][1]:.4g}], "
         f"95th percentile {m['q95']:.4g})" if m else "most robust: none (every controller "
         "diverged on every sample)")
     if m and out["all_diverged"]:
@@ -181,7 +188,8 @@ def summary_markdown(s: dict) -> str:
             lines.append(f"| {c} | {r['diverged']}/{r['n']} | {m} | {v['mean']:.4g} | "
                          f"[{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}] | {v['median']:.4g} | "
                          f"{v['q05']:.4g} | {v['q95']:.4g} |")
-    lines += ["", "## Paired comparisons of IAE(e1)+IAE(e3) (a - b; negative: a better)", "",
+    lines += ["", f"## Paired comparisons of {s.get('iae_pos', 'IAE(e1)+IAE(e3)')} "
+              "(a - b; negative: a better)", "",
               "| a | b | paired n | mean diff | 95 % CI | a wins | Wilcoxon p | only a diverged | "
               "only b diverged |", "|---|---|---|---|---|---|---|---|---|"]
     for p in s["paired"]:
@@ -209,7 +217,7 @@ def write_plots(df, folder) -> list:
     data = [np.log10(df[(df["controller"] == c) & (df["status"] != "diverged")]["iae_pos"]
                      .to_numpy(dtype=float)) for c in ctrls]
     ax.boxplot([d if d.size else [np.nan] for d in data], tick_labels=ctrls, showfliers=True)
-    ax.set_ylabel("log10 (IAE(e1) + IAE(e3))  (rad s)")
+    ax.set_ylabel(f"log10 ({position_label(df)})  (rad s)")
     ax.set_title("IAE over perturbed arms (diverged samples excluded, counted in the summary)",
                  fontsize=9)
     ax.grid(alpha=0.3)
@@ -228,7 +236,7 @@ def write_plots(df, folder) -> list:
             ax.hist(d, bins=30, color="0.5")
             ax.axvline(0, color="k", lw=0.8)
             ax.set_title(f"{a} - {b}", fontsize=9)
-            ax.set_xlabel("paired difference of IAE(e1)+IAE(e3)")
+            ax.set_xlabel(f"paired difference of {position_label(df)}")
         fig.tight_layout()
         p = folder / "paired_differences.png"
         fig.savefig(p, dpi=110)

@@ -163,8 +163,8 @@ class Scenario:
         resolved paths."""
         out = []
         where = self.plant.type.rpartition(":")[0]
-        if where.endswith(".py") and self.base_dir is not None:
-            out.append(str((self.base_dir / where).resolve()))
+        if where.endswith(".py"):
+            out.append(str(Path(where).resolve()))
         return out + [f for c in self.controllers for f in c.input_files()]
 
     def hash(self) -> str:

@@ -17,6 +17,18 @@ from ..registry import controller_type, plant_type
 __all__ = ["ControllerSpec", "IntegratorSpec", "PlantSpec", "SignalSpec"]
 
 
+def _absolute(typ: str, base_dir: Path | None) -> str:
+    """A ``file.py:Class`` type with the file's resolved path (so that the resolved
+    scenario names the same file from any folder, as Monte-Carlo workers read it)."""
+    where, sep, attr = typ.rpartition(":")
+    if not (sep and where.endswith(".py")):
+        return typ
+    p = Path(where)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    return f"{p.resolve()}:{attr}"
+
+
 # --------------------------------------------------------------------------- plant
 @dataclass(frozen=True)
 class PlantSpec:
@@ -34,7 +46,8 @@ class PlantSpec:
         if not isinstance(typ, str):
             raise ScenarioError(f"plant.type: must be a string, got {typ!r}")
         kind = plant_type("plant.type", typ, base_dir)
-        return cls(typ, parse(kind.Settings, "plant", d, Context(base_dir=base_dir)))
+        return cls(_absolute(typ, base_dir), parse(kind.Settings, "plant", d,
+                                                   Context(base_dir=base_dir)))
 
     def __post_init__(self) -> None:
         if self.settings is None:
@@ -243,7 +256,8 @@ class ControllerSpec:
             raise ScenarioError(f"{key}.type: must be a string (a type name or "
                                 f"'package.module:Class'), got {typ!r}")
         kind = controller_type(f"{key}.type", typ, base_dir)
-        name = d.pop("name", typ)
+        name = d.pop("name", typ.rpartition(":")[2])
+        typ = _absolute(typ, base_dir)
         if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum() \
                 or not name.isascii() or len(name) > 64:
             raise ScenarioError(f"{key}.name: must be 1 to 64 ASCII {_NAME_CHARS}, got {name!r}")
@@ -266,9 +280,7 @@ class ControllerSpec:
         out = []
         where = self.type.rpartition(":")[0]
         if where.endswith(".py"):
-            p = Path(where)
-            out.append(str((self.base_dir / p if self.base_dir and not p.is_absolute() else p)
-                           .resolve()))
+            out.append(str(Path(where).resolve()))
         files = getattr(self.kind, "input_files", None)
         return out + (list(files(self.settings)) if files is not None else [])
 

@@ -24,7 +24,8 @@ import numpy as np
 
 from ..config import ScenarioError, number
 
-__all__ = ["QUANTITIES", "Draws", "draw", "draw_arm", "quantities", "resolve_uncertainty"]
+__all__ = ["QUANTITIES", "Draws", "default_uncertainty", "draw", "draw_arm", "quantities",
+           "resolve_uncertainty"]
 
 _SIGNALS = ("disturbance_amplitude", "disturbance_omega", "disturbance_phase", "x0")
 _DISTS = {"uniform": ("rel", "abs"), "normal": ("rel", "abs"), "lognormal": ("sigma",)}
@@ -46,6 +47,15 @@ def quantities(plant_settings=None) -> tuple[str, ...]:
 
 #: The quantities of the two-link arm.
 QUANTITIES = quantities()
+
+
+def default_uncertainty(plant_settings=None, rel: float = 0.2) -> dict:
+    """Every parameter of the plant uniform within ``+-rel`` (grouped ones together)."""
+    s = plant_settings if plant_settings is not None else _two_link()
+    groups = dict(getattr(s, "GROUPS", {}))
+    grouped = {p for members in groups.values() for p in members}
+    names = [q for q in getattr(s, "UNCERTAIN", ()) if q not in grouped] + list(groups)
+    return {q: {"dist": "uniform", "rel": rel} for q in names}
 
 
 def resolve_uncertainty(d: Any, plant_settings=None, n_q: int = 2, n_u: int = 2) -> dict:
