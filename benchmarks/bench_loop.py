@@ -4,13 +4,18 @@ Run: ``python benchmarks/bench_loop.py``.  armbench's compiled loop at B = 1, 10
 and 10,000 arms against the alternatives a user would pick: a plain numpy RK4 loop
 (vectorised over the batch) and python-control's ``input_output_response`` (one arm).
 A plant-step is one RK4 step of one arm.  ``fuzzy-table`` is the fuzzy controller with
-lookup-table inference (``docs/fuzzy.md``).  Timings, not assertions; armbench's rows are
-the best of three runs.
+lookup-table inference (``docs/fuzzy.md``).  ``user PD`` is the compiled law of
+``examples/user_compiled_law.py``, written outside the package, printed as a ratio to
+the built-in PID at the same batch.  ``pid sampled`` runs the arm-by-arm loop (a
+sampled law has no lane form).  Timings, not assertions; armbench's rows are the best
+of three runs.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -151,6 +156,15 @@ def python_control_rate(t_final: float) -> float:
     return (t.size - 1) / (time.perf_counter() - t0)
 
 
+def user_pd():
+    """The user's compiled PD controller of ``examples/user_compiled_law.py``."""
+    path = Path(__file__).parent.parent / "examples" / "user_compiled_law.py"
+    spec = importlib.util.spec_from_file_location("user_compiled_law", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.UserPD()
+
+
 def main():
     print(f"step {H:g} s; plant-steps per second (one core)")
     numpy_pid_rate(2, 0.002)      # warm the compiled plant used by the numpy loop
@@ -161,7 +175,9 @@ def main():
     print(f"python-control input_output_response (RK45, max_step = step), PID, B=1: {pc_rate:,.0f}")
     print(f"hand-written numba PD loop (same plant kernel, nothing else): "
           f"B=1 {hand_pd_rate(1, 30000):,.0f}; B=1000 {hand_pd_rate(1000, 300):,.0f}")
-    for name, ctrl in (("pid", PID()), ("fuzzy", FuzzyGainScheduler()),
+    pid_rates = {}
+    for name, ctrl in (("pid", PID()), ("user PD", user_pd()), ("pid sampled", PID(sample_time=H)),
+                       ("fuzzy", FuzzyGainScheduler()),
                        ("fuzzy-table", FuzzyGainScheduler(inference="table"))):
         for batch in (1, 100, 1000, 10000):
             t_final = {1: 15.0, 100: 2.0, 1000: 0.5, 10000: 0.2}[batch]
@@ -170,7 +186,10 @@ def main():
             r = armbench_rate(ctrl, batch, t_final)
             ref = np_rate if batch == 1 else np_rate_b
             vs_np = f"{r / ref:,.1f}x numpy PID loop, " if name == "pid" else ""
-            print(f"armbench {name:>11} B={batch:>6}: {r:>12,.0f}  ({vs_np}"
+            if name == "pid":
+                pid_rates[batch] = r
+            vs_pid = f"{r / pid_rates[batch]:.2f}x built-in PID, " if name == "user PD" else ""
+            print(f"armbench {name:>11} B={batch:>6}: {r:>12,.0f}  ({vs_np}{vs_pid}"
                   f"{r / pc_rate:,.0f}x python-control PID)")
 
 

@@ -92,10 +92,11 @@ def signal_eval(prog, t, val, der, deriv):
 @njit(cache=True, error_model="numpy", inline="always")
 def signal_eval2(prog, t, val, der, acc):
     """:func:`signal_kernel` with second derivatives into ``acc`` (a pulse has none:
-    its derivatives are zero between its edges).  Values and first derivatives are
-    computed by the same arithmetic as :func:`signal_eval`."""
-    signal_eval(prog, t, val, der, True)
-    for c in range(acc.shape[0]):
+    its derivatives are zero between its edges), in one pass.  Values and first
+    derivatives are computed by the same arithmetic as :func:`signal_eval`."""
+    for c in range(val.shape[0]):
+        val[c] = 0.0
+        der[c] = 0.0
         acc[c] = 0.0
     for i in range(prog.shape[0]):
         if t < prog[i, 6] or t >= prog[i, 7]:
@@ -103,19 +104,44 @@ def signal_eval2(prog, t, val, der, acc):
         kind = int(prog[i, 0])
         ch = int(prog[i, 1])
         g = prog[i, 8]
+        a = prog[i, 2]
+        b = prog[i, 3]
+        c = prog[i, 4]
+        d = prog[i, 5]
+        va = 0.0
+        da = 0.0
         aa = 0.0
-        if kind == 1:
-            b = prog[i, 3]
-            aa = -g * prog[i, 2] * b * b * math.sin(b * t + prog[i, 4])
+        if kind == 0:
+            va = g * a
+        elif kind == 1:
+            arg = b * t + c
+            sn = math.sin(arg)
+            va = g * (a * sn + d)
+            da = g * a * b * math.cos(arg)
+            aa = -g * a * b * b * sn
         elif kind == 2:
-            d = prog[i, 5]
-            s = (t - prog[i, 4]) / d
-            if 0.0 < s < 1.0:
-                aa = g * (prog[i, 3] - prog[i, 2]) * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
+            s = (t - c) / d
+            if s <= 0.0:
+                va = g * a
+            elif s >= 1.0:
+                va = g * b
+            else:
+                delta = b - a
+                s3 = s * s * s
+                va = g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
+                da = g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
+                aa = g * delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
+        elif kind == 3:
+            if c <= t < c + b:
+                va = g * a / b
         if ch >= 0:
+            val[ch] += va
+            der[ch] += da
             acc[ch] += aa
         else:
-            for j in range(acc.shape[0]):
+            for j in range(val.shape[0]):
+                val[j] += va
+                der[j] += da
                 acc[j] += aa
 
 

@@ -63,7 +63,7 @@ class ChunkStore:
     def _check_rows(self, k: int, df) -> str | None:
         import numpy as np
 
-        from .montecarlo import metric_cols
+        from .mc_samples import metric_cols
 
         n = len(self.plan.scenario.get("x0", [0.0] * 4))
         cols = metric_cols(n, n // 2)       # the plant's size (one input per joint)

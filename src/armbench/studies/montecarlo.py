@@ -37,26 +37,14 @@ import numpy as np
 
 from .. import __version__
 from ..integrators import RK4
-from ..signals import Signal
-from ..signals import program as P
-from ..simulate import simulate, simulate_batch
+from ..simulate import simulate
 from .folders import claim_output, marker_kind, write_marker
 from .mc_chunks import ChunkStore, plan_fingerprint
+from .mc_samples import METRIC_COLS, metric_cols, run_chunk, sample_inputs  # noqa: F401
 from .scenario import Scenario, ScenarioError
-from .uncertainty import draw_arm
 
 __all__ = ["ClusterError", "MonteCarloPlan", "plan", "run_chunk", "run_montecarlo",
            "start_local_cluster"]
-
-def metric_cols(nx: int = 4, nu: int = 2) -> list[str]:
-    """The metric columns of a sample's row, for a plant of ``nx`` states, ``nu`` inputs."""
-    return ([f"{m}_e{i + 1}" for m in ("IAE", "ITAE", "ISE", "ITSE") for i in range(nx)]
-            + [f"peak_u{j + 1}" for j in range(nu)] + [f"effort_u{j + 1}" for j in range(nu)])
-
-
-#: The metric columns for the two-link arm.
-METRIC_COLS = metric_cols()
-
 
 @dataclass(frozen=True)
 class MonteCarloPlan:
@@ -195,100 +183,6 @@ def _table_check(sc: Scenario, spec, ctrl, h: float) -> dict:
         a, b = (np.r_[r.metrics["IAE"], r.metrics["ITAE"]] for r in runs)
         dev = float(np.max(np.abs(a - b) / np.abs(b)))
     return {"nominal_max_relative_deviation": dev, "tables": ctrl.accuracy()}
-
-
-def _perturbed_disturbance(base: np.ndarray, amp, omega, phase) -> Signal:
-    """The disturbance program with each input's channel scaled, sped up and shifted
-    (``base`` has one channel per term: no term on every channel)."""
-    prog = base.copy()
-    for row in prog:
-        j = int(row[P.CHANNEL])
-        if int(row[P.KIND]) == P.SINE:
-            row[P.B] *= omega[j]
-            row[P.C] += phase[j]
-        row[P.GAIN] *= amp[j]
-    return Signal(tuple(tuple(float(v) for v in r) for r in prog))
-
-
-def sample_inputs(sc: Scenario, unc: dict, seed: int, lo: int, hi: int):
-    """Packed plant parameters ``(n, n_params)``, disturbances and initial states of
-    samples lo..hi-1."""
-    base = sc.plant.settings
-    plant = sc.plant.build()
-    nu = plant.n_u
-    prog = sc.disturbance.build().scale(*(1.0,) * nu).program
-    packed, dists, x0s, draws = [], [], [], []
-    for i in range(lo, hi):
-        params, dr, redraws = draw_arm(unc, seed, i, base, n_q=plant.n_q, n_u=nu)
-        dr.plant_factors["redraws"] = float(redraws)
-        packed.append(sc.plant.packed(params))
-        dists.append(_perturbed_disturbance(prog, dr.amplitude, dr.omega, dr.phase))
-        x0s.append(np.asarray(sc.x0) + np.asarray(dr.x0_offset))
-        draws.append(dr)
-    return np.array(packed), dists, np.array(x0s), draws
-
-
-def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, float],
-              check_steps: dict[str, float], rtol: float = 1e-3, atol: float = 1e-6,
-              scenario_hash: str | None = None):
-    """Simulate samples ``lo..hi-1`` for every controller; a pandas DataFrame, one row each.
-
-    A pure function of its arguments (it runs in-process or on a Dask worker alike).
-    With ``scenario_hash`` the scenario, and the content of every file it reads, must
-    still be the one the plan was made from.
-    """
-    import pandas as pd
-
-    sc = Scenario.from_dict(scenario)
-    if scenario_hash is not None and sc.hash() != scenario_hash:
-        raise ScenarioError("scenario: a file it reads changed during the Monte-Carlo run "
-                            f"(hash {sc.hash()}, the plan's {scenario_hash}); rerun with --fresh")
-    unc = dict(sc.uncertainty)
-    packed, dists, x0s, draws = sample_inputs(sc, unc, seed, lo, hi)
-    rows = []
-    plant = sc.plant.build()
-    nx, nu = 2 * plant.n_q, plant.n_u
-    for c in sc.controllers:
-        ctrl = c.build(plant)
-        runs = [simulate_batch((plant, packed), ctrl, sc.reference.build(), dists, sc.t_final,
-                               x0=x0s, integrator=RK4(hh, check=False), record_dt=sc.t_final)
-                for hh in (steps[c.name], check_steps[c.name])]
-        br, bc = runs
-        a, b = (np.column_stack([r.metrics["IAE"], r.metrics["ITAE"]]) for r in runs)
-        fine = a if steps[c.name] <= check_steps[c.name] else b
-        change = np.max(np.abs(a - b) / np.maximum(np.abs(fine), atol / rtol), axis=1)
-        for k in range(hi - lo):
-            if br.status[k].value == "diverged":
-                status, ch = "diverged", math.nan
-            elif bc.status[k].value == "diverged":
-                status, ch = "not_converged", math.inf
-            else:
-                ch = float(change[k])
-                status = "ok" if ch <= rtol else "not_converged"
-            rec = {"sample": lo + k, "controller": c.name, "status": status,
-                   "diverged_at": float(br.diverged_at[k]), "step": steps[c.name],
-                   "step_change": ch}
-            for m in ("IAE", "ITAE", "ISE", "ITSE"):
-                for i in range(nx):
-                    rec[f"{m}_e{i + 1}"] = float(br.metrics[m][k, i])
-            for j in range(nu):
-                rec[f"peak_u{j + 1}"] = float(br.metrics["peak_u"][k, j])
-                rec[f"effort_u{j + 1}"] = float(br.metrics["effort"][k, j])
-            dr = draws[k]
-            for p, f in dr.plant_factors.items():
-                if isinstance(f, np.ndarray):       # one factor per link
-                    for i, v in enumerate(f):
-                        rec[f"factor_{p}_{i + 1}"] = float(v)
-                else:
-                    rec["redraws" if p == "redraws" else f"factor_{p}"] = f
-            for j in range(nu):
-                rec[f"d_amplitude{j + 1}"] = dr.amplitude[j]
-                rec[f"d_omega{j + 1}"] = dr.omega[j]
-                rec[f"d_phase{j + 1}"] = dr.phase[j]
-            rows.append(rec)
-    df = pd.DataFrame(rows)
-    df["iae_pos"] = sum(df[f"IAE_e{2 * j + 1}"] for j in range(nx // 2))
-    return df
 
 
 # ----------------------------------------------------------------------------- storage
