@@ -6,6 +6,7 @@ import pytest
 import armbench as ab
 
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.py"))
+SCENARIOS = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
 
 
 @pytest.mark.slow
@@ -37,3 +38,23 @@ def test_check_controller_rejects_bad_classes():
     with pytest.raises(ValueError, match="not a function"):
         ab.check_controller(Hidden())
     ab.check_controller(ab.PID())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_example_scenarios_run_to_ok(path, tmp_path):
+    """Each example scenario, through ``armbench run``: every controller ``ok``, a report."""
+    import json
+
+    from helpers import run_cli
+
+    r = run_cli("run", str(path), "--out", str(tmp_path / "out"), "--no-figures")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert {c: v["status"] for c, v in doc["controllers"].items()} == \
+        dict.fromkeys(doc["controllers"], "ok")
+    assert (tmp_path / "out" / "report.html").is_file()
+    sc = ab.load_scenario(path)
+    n = sc.plant.build().n_q
+    head = (tmp_path / "out" / f"timeseries_{sc.controllers[0].name}.csv").read_text().split("\n")[0]
+    assert f"q{n}dot" in head and f"u{n}" in head

@@ -7,10 +7,12 @@ The closed loop::
                            +------x--------+---+
                                   disturbance d
 
-Conventions (everywhere): state ``x = [q1, q1dot, q2, q2dot]`` (rad, rad/s), torque
-``u = [u1, u2]`` and disturbance ``d`` (N*m), time in s, tracking error
-``e = x - x_d``.  Functions take arrays with leading batch axes; results keep time
-on axis 0 (one arm) or axis 1 (a batch).
+Conventions (everywhere): state ``x = [q1, q1dot, q2, q2dot, ...]`` (rad, rad/s, two
+per joint), torque ``u = [u1, u2, ...]`` and disturbance ``d`` (N*m, one per input),
+time in s, tracking error ``e = x - x_d``.  Plants (:class:`Plant`) and controllers
+(:class:`Controller`, optionally with a :class:`CompiledLaw`) are plug-ins: the engine
+compiles one loop for each pair (docs/architecture.md).  Functions take arrays with
+leading batch axes; results keep time on axis 0 (one arm) or axis 1 (a batch).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -31,7 +33,19 @@ from .controllers import PID, CompiledLaw, Controller, ControllerBase, PIDGains,
 
 # integration
 from .integrators import RK4, AutoRK4, preset
-from .plants import LinearModel, TwoLinkArm, TwoLinkParams, discretize, jacobian, paper_model
+from .plants import (
+    LinearModel,
+    PlanarArm,
+    Plant,
+    PlantKernel,
+    TwoLinkArm,
+    TwoLinkParams,
+    check_plant,
+    discretize,
+    jacobian,
+    paper_model,
+)
+from .registry import register_controller, register_plant
 from .results import Convergence, Result, Status
 from .simulate import BatchResult, simulate, simulate_batch
 
@@ -49,6 +63,9 @@ __all__ = [
     "Convergence",
     "LinearModel",
     "PIDGains",
+    "PlanarArm",
+    "Plant",
+    "PlantKernel",
     "Result",
     "Scenario",
     "ScenarioError",
@@ -58,6 +75,7 @@ __all__ = [
     "__version__",
     "builtin_scenario",
     "check_controller",
+    "check_plant",
     "discretize",
     "fuzzy",
     "jacobian",
@@ -65,6 +83,8 @@ __all__ = [
     "metrics",
     "paper_model",
     "preset",
+    "register_controller",
+    "register_plant",
     "run_scenario",
     "signals",
     "simulate",

@@ -167,17 +167,6 @@ def _check_api(controller, integrator, record_dt) -> None:
 
 
 def _check_size(steps, t_final: float, record_dt: float | None, nb: int, python: bool,
-                nsig: int) -> None:
-    """Refuse runs over the step-count or memory limits (:mod:`armbench.limits`)."""
-    fine = min(steps)
-    n = check_steps("integrator.step", t_final, fine)
-    every = 1 if (record_dt is None or python) else max(1, round(record_dt / fine))
-    per = 8 * (12 + nsig) * nb * (3 if python else 1)
-    check_memory("record_dt", per * (n / every + 2) * len(steps),
-                 f"recording {nb} arm(s) over {n} steps")
-
-
-def _check_size(steps, t_final: float, record_dt: float | None, nb: int, python: bool,
                 nsig: int, nx: int, nu: int) -> None:
     """Refuse runs over the step-count or memory limits (:mod:`armbench.limits`)."""
     fine = min(steps)

@@ -21,7 +21,21 @@ def _ours(st: PaperStudy, role: str, kind: str, i: int) -> float | None:
 
 def table3_rows(st: PaperStudy) -> list[dict]:
     """One row per index: ours and the paper's for each role played, and their ratio
-    (keys ``ROLE_ours``, ``ROLE_paper``, ``ROLE_ratio``)."""
+    (keys ``ROLE_ours``, ``ROLE_paper``, ``ROLE_ratio``); computed once per study."""
+    if "table3_rows" not in st.derived:
+        st.derived["table3_rows"] = _table3_rows(st)
+    return st.derived["table3_rows"]
+
+
+def table3_verdicts(st: PaperStudy) -> list[dict]:
+    """Each claim the paper draws from Table III (see :func:`_table3_verdicts`);
+    computed once per study."""
+    if "table3_verdicts" not in st.derived:
+        st.derived["table3_verdicts"] = _table3_verdicts(st)
+    return st.derived["table3_verdicts"]
+
+
+def _table3_rows(st: PaperStudy) -> list[dict]:
     rows = []
     for kind, i in INDEXES:
         row = {"index": f"{kind}_e{i + 1}"}
@@ -44,7 +58,7 @@ def _status_note(st: PaperStudy, n: str) -> str:
     return ""
 
 
-def table3_verdicts(st: PaperStudy) -> list[dict]:
+def _table3_verdicts(st: PaperStudy) -> list[dict]:
     """Each claim the paper draws from Table III: holds / does not hold, with the numbers.
 
     A claim about a role no controller plays, or one whose run diverged, cannot be

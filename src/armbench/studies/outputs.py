@@ -40,17 +40,16 @@ def write_json(path: Path, data: dict) -> None:
 def write_timeseries(path: Path, r: Result) -> None:
     """One CSV: t, states, references, errors, torques, disturbances, controller signals."""
     cols = {"t": r.t}
-    names = ("q1", "q1dot", "q2", "q2dot")
-    for i, n in enumerate(names):
+    for i, n in enumerate(r.state_names):
         cols[n] = r.x[:, i]
-    for i, n in enumerate(names):
+    for i, n in enumerate(r.state_names):
         cols[n + "_d"] = r.x_d[:, i]
     e = r.e
-    for i in range(4):
+    for i in range(e.shape[1]):
         cols[f"e{i + 1}"] = e[:, i]
-    for j in range(2):
-        cols[f"u{j + 1}"] = r.u[:, j]
-    for j in range(2):
+    for j, n in enumerate(r.input_names):
+        cols[n] = r.u[:, j]
+    for j in range(r.d.shape[1]):
         cols[f"d{j + 1}"] = r.d[:, j]
     for k, v in r.signals.items():
         cols[k] = v

@@ -105,6 +105,8 @@ class PaperStudy:
     features: dict = field(default_factory=dict)
     roles: dict[str, str] | None = None
     left_out: list[dict] = field(default_factory=list)
+    #: Tables derived from the runs, computed once (:mod:`armbench.report.tables`).
+    derived: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.roles is None:

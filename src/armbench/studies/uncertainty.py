@@ -170,6 +170,8 @@ def draw_arm(unc: dict, seed: int, index: int, base, max_attempts: int = 100,
     """
     for attempt in range(max_attempts):
         dr = draw(unc, seed, index, attempt, base, n_q, n_u)
+        if not hasattr(base, "perturbed"):       # a plant that declares no uncertain parameters
+            return base, dr, attempt
         try:
             return base.perturbed(dr.plant_factors), dr, attempt
         except ValueError:
