@@ -14,6 +14,7 @@ of three runs.
 from __future__ import annotations
 
 import importlib.util
+import sys
 import time
 from pathlib import Path
 
@@ -161,6 +162,7 @@ def user_pd():
     path = Path(__file__).parent.parent / "examples" / "user_compiled_law.py"
     spec = importlib.util.spec_from_file_location("user_compiled_law", path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod          # dataclasses look their module up by name
     spec.loader.exec_module(mod)
     return mod.UserPD()
 
