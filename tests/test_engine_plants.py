@@ -193,3 +193,14 @@ def test_per_arm_disturbances_on_three_links():
                            integrator=ab.RK4(1e-3, check=False))
     assert [s.value for s in br.status] == ["ok", "ok"]
     assert br.d.shape[0] == 2 and br.d.shape[2] == 3
+
+
+def test_a_term_on_every_joint_runs_as_one_per_joint():
+    """A scalar reference on a three-link arm is the per-joint one, to the last bit."""
+    integ = ab.RK4(1e-3, check=False)
+    a, b = (ab.simulate(three_link(), three_pid(), ref, ab.signals.zero(), 0.3, x0=np.zeros(6),
+                        integrator=integ)
+            for ref in (sinusoid(amplitude=0.2, omega=3.0),
+                        sinusoid(amplitude=[0.2] * 3, omega=[3.0] * 3)))
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.x_d, b.x_d)
+    assert a.metrics == b.metrics

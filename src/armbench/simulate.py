@@ -29,7 +29,7 @@ from .plants.base import PlantKernel
 from .plants.two_link import N_PARAMS, TwoLinkArm
 from .results import Convergence, Result, Status
 from .signals import Signal, paper_disturbance, paper_reference
-from .signals.program import WIDTH, channels
+from .signals.program import WIDTH, channels, expanded
 
 __all__ = ["BatchResult", "ControllerError", "simulate", "simulate_batch"]
 
@@ -47,8 +47,9 @@ def _ratio(a: float, b: float, name: str) -> int:
     return int(n)
 
 
-def _pack_dist(dists: Sequence[Signal]) -> np.ndarray:
-    progs = [d.program for d in dists]
+def _pack_dist(dists: Sequence[Signal], n_u: int = 2) -> np.ndarray:
+    """The disturbances' programs, one per arm (or one shared), padded to one length."""
+    progs = [expanded(d.program, n_u) for d in dists]
     n = max(p.shape[0] for p in progs)
     out = np.zeros((len(progs), n, WIDTH))
     out[:, :, 6] = -math.inf
@@ -253,8 +254,8 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     ts = float(controller.sample_time)
     law = controller.compiled() if hasattr(controller, "compiled") else None
     _check_law(controller, law, kernel)
-    ref = reference.program
-    dprog = _pack_dist(dists)
+    ref = expanded(reference.program, nq)
+    dprog = _pack_dist(dists, nu)
     if hasattr(controller, "bind"):
         controller.bind(reference, dists[0] if len(dists) == 1 else None)
 

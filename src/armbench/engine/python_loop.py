@@ -17,6 +17,7 @@ from numba import njit
 
 from .. import metrics as M
 from ..controllers.base import CompiledLaw
+from ..signals.program import expanded
 from . import loop as _loop
 from .compiled import Raw, run_compiled
 from .specialise import batch_xdot_for
@@ -149,7 +150,7 @@ def run_python(ctrl, plant, x0, p, ref_sig, dist_sigs, dprog, h, n, rec_every, b
                 break
     else:
         sps = max(1, round(ts / h))
-        ref = ref_sig.program
+        ref = expanded(ref_sig.program, nq)
         hold = CompiledLaw(hold_law, np.zeros(1), n_states=nu, discrete=True, z0=np.zeros(nu))
         k = 0
         while k < n:

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["CONST", "EVERY", "PULSE", "QUINTIC", "SINE", "WIDTH", "channels", "evaluate", "signal_eval",
-           "signal_eval2", "signal_kernel"]
+           "signal_eval2", "signal_kernel", "expanded"]
 
 CONST, SINE, QUINTIC, PULSE = 0, 1, 2, 3
 EVERY = -1
@@ -41,11 +41,26 @@ def signal_kernel(prog, t, val, der):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _zero2(a, b):
+    """Zero two buffers of one length (two channels, the common case, written out: a
+    loop here costs the compiled loops a tenth of their speed on one arm)."""
+    n = a.shape[0]
+    if n == 2:
+        a[0] = 0.0
+        a[1] = 0.0
+        b[0] = 0.0
+        b[1] = 0.0
+    else:
+        for c in range(n):
+            a[c] = 0.0
+            b[c] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def signal_eval(prog, t, val, der, deriv):
-    """:func:`signal_kernel`; ``deriv`` false skips the derivatives (``der`` is then zero)."""
-    for c in range(val.shape[0]):
-        val[c] = 0.0
-        der[c] = 0.0
+    """:func:`signal_kernel`; ``deriv`` false skips the derivatives (``der`` is then zero).
+    Every term must name its channel (:func:`expanded`: no :data:`EVERY`)."""
+    _zero2(val, der)
     for i in range(prog.shape[0]):
         if t < prog[i, 6] or t >= prog[i, 7]:
             continue
@@ -56,37 +71,28 @@ def signal_eval(prog, t, val, der, deriv):
         b = prog[i, 3]
         c = prog[i, 4]
         d = prog[i, 5]
-        va = 0.0
-        da = 0.0
         if kind == 0:
-            va = g * a
+            val[ch] += g * a
         elif kind == 1:
             arg = b * t + c
-            va = g * (a * math.sin(arg) + d)
+            val[ch] += g * (a * math.sin(arg) + d)
             if deriv:
-                da = g * a * b * math.cos(arg)
+                der[ch] += g * a * b * math.cos(arg)
         elif kind == 2:
             s = (t - c) / d
             if s <= 0.0:
-                va = g * a
+                val[ch] += g * a
             elif s >= 1.0:
-                va = g * b
+                val[ch] += g * b
             else:
                 delta = b - a
                 s3 = s * s * s
-                va = g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
+                val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
                 if deriv:
-                    da = g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
+                    der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
         elif kind == 3:
             if c <= t < c + b:
-                va = g * a / b
-        if ch >= 0:
-            val[ch] += va
-            der[ch] += da
-        else:
-            for j in range(val.shape[0]):
-                val[j] += va
-                der[j] += da
+                val[ch] += g * a / b
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -94,10 +100,8 @@ def signal_eval2(prog, t, val, der, acc):
     """:func:`signal_kernel` with second derivatives into ``acc`` (a pulse has none:
     its derivatives are zero between its edges), in one pass.  Values and first
     derivatives are computed by the same arithmetic as :func:`signal_eval`."""
-    for c in range(val.shape[0]):
-        val[c] = 0.0
-        der[c] = 0.0
-        acc[c] = 0.0
+    _zero2(val, der)
+    _zero2(acc, acc)
     for i in range(prog.shape[0]):
         if t < prog[i, 6] or t >= prog[i, 7]:
             continue
@@ -108,41 +112,46 @@ def signal_eval2(prog, t, val, der, acc):
         b = prog[i, 3]
         c = prog[i, 4]
         d = prog[i, 5]
-        va = 0.0
-        da = 0.0
-        aa = 0.0
         if kind == 0:
-            va = g * a
+            val[ch] += g * a
         elif kind == 1:
             arg = b * t + c
             sn = math.sin(arg)
-            va = g * (a * sn + d)
-            da = g * a * b * math.cos(arg)
-            aa = -g * a * b * b * sn
+            val[ch] += g * (a * sn + d)
+            der[ch] += g * a * b * math.cos(arg)
+            acc[ch] -= g * a * b * b * sn
         elif kind == 2:
             s = (t - c) / d
             if s <= 0.0:
-                va = g * a
+                val[ch] += g * a
             elif s >= 1.0:
-                va = g * b
+                val[ch] += g * b
             else:
                 delta = b - a
                 s3 = s * s * s
-                va = g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
-                da = g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
-                aa = g * delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
+                val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
+                der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
+                acc[ch] += g * delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
         elif kind == 3:
             if c <= t < c + b:
-                va = g * a / b
-        if ch >= 0:
-            val[ch] += va
-            der[ch] += da
-            acc[ch] += aa
-        else:
-            for j in range(val.shape[0]):
-                val[j] += va
-                der[j] += da
-                acc[j] += aa
+                val[ch] += g * a / b
+
+
+def expanded(prog: np.ndarray, n_channels: int) -> np.ndarray:
+    """The program with each term on every channel (:data:`EVERY`) written as one term
+    per channel, in place: what the compiled evaluators read."""
+    prog = np.asarray(prog, dtype=np.float64).reshape(-1, WIDTH)
+    rows = []
+    for row in prog:
+        if int(row[CHANNEL]) >= 0:
+            rows.append(row)
+            continue
+        for j in range(n_channels):
+            r = row.copy()
+            r[CHANNEL] = float(j)
+            rows.append(r)
+    out = np.array(rows, dtype=np.float64).reshape(-1, WIDTH)
+    return out if out.size else np.zeros((1, WIDTH))
 
 
 def channels(prog: np.ndarray) -> int:
@@ -173,6 +182,7 @@ def evaluate(prog: np.ndarray, t, n_channels: int = 2) -> tuple[np.ndarray, np.n
     if channels(prog) > n_channels:
         raise ValueError(f"signal: has terms for joint {channels(prog)}, "
                          f"more than the {n_channels} asked for")
+    prog = expanded(prog, n_channels)
     t = np.asarray(t, dtype=float)
     flat = np.ascontiguousarray(t.reshape(-1))
     val = np.empty((flat.size, n_channels))
