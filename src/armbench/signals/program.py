@@ -61,47 +61,22 @@ def signal_eval(prog, t, val, der, deriv):
     """:func:`signal_kernel`; ``deriv`` false skips the derivatives (``der`` is then zero).
     Every term must name its channel (:func:`expanded`: no :data:`EVERY`)."""
     _zero2(val, der)
-    for i in range(prog.shape[0]):
-        if t < prog[i, 6] or t >= prog[i, 7]:
-            continue
-        kind = int(prog[i, 0])
-        ch = int(prog[i, 1])
-        g = prog[i, 8]
-        a = prog[i, 2]
-        b = prog[i, 3]
-        c = prog[i, 4]
-        d = prog[i, 5]
-        if kind == 0:
-            val[ch] += g * a
-        elif kind == 1:
-            arg = b * t + c
-            val[ch] += g * (a * math.sin(arg) + d)
-            if deriv:
-                der[ch] += g * a * b * math.cos(arg)
-        elif kind == 2:
-            s = (t - c) / d
-            if s <= 0.0:
-                val[ch] += g * a
-            elif s >= 1.0:
-                val[ch] += g * b
-            else:
-                delta = b - a
-                s3 = s * s * s
-                val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
-                if deriv:
-                    der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
-        elif kind == 3:
-            if c <= t < c + b:
-                val[ch] += g * a / b
+    _terms(prog, t, val, der, der, deriv, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def signal_eval2(prog, t, val, der, acc):
     """:func:`signal_kernel` with second derivatives into ``acc`` (a pulse has none:
-    its derivatives are zero between its edges), in one pass.  Values and first
-    derivatives are computed by the same arithmetic as :func:`signal_eval`."""
+    its derivatives are zero between its edges), in the same pass."""
     _zero2(val, der)
     _zero2(acc, acc)
+    _terms(prog, t, val, der, acc, True, True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _terms(prog, t, val, der, acc, deriv, second):
+    """Add every term's value (and derivatives, where asked) at ``t``: the one place
+    the signals' arithmetic is written."""
     for i in range(prog.shape[0]):
         if t < prog[i, 6] or t >= prog[i, 7]:
             continue
@@ -118,8 +93,10 @@ def signal_eval2(prog, t, val, der, acc):
             arg = b * t + c
             sn = math.sin(arg)
             val[ch] += g * (a * sn + d)
-            der[ch] += g * a * b * math.cos(arg)
-            acc[ch] -= g * a * b * b * sn
+            if deriv:
+                der[ch] += g * a * b * math.cos(arg)
+            if second:
+                acc[ch] -= g * a * b * b * sn
         elif kind == 2:
             s = (t - c) / d
             if s <= 0.0:
@@ -130,8 +107,10 @@ def signal_eval2(prog, t, val, der, acc):
                 delta = b - a
                 s3 = s * s * s
                 val[ch] += g * (a + delta * s3 * (10.0 - 15.0 * s + 6.0 * s * s))
-                der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
-                acc[ch] += g * delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
+                if deriv:
+                    der[ch] += g * delta * 30.0 * s * s * (1.0 - s) * (1.0 - s) / d
+                if second:
+                    acc[ch] += g * delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d)
         elif kind == 3:
             if c <= t < c + b:
                 val[ch] += g * a / b
