@@ -211,8 +211,15 @@ def _plant_bindings(plant) -> tuple[dict[str, object], dict[str, str]]:
     if plant.aux is not None:
         return ({"_AUX0": plant.aux.start, "_AUXS": plant.aux.near, "_XDOT": plant.aux.xdot},
                 {})
-    return ({"_PLANT_XDOT": plant.xdot},
+    return ({"_PLANT_XDOT": called(plant.xdot)},
             {"_AUX0": "no_aux_start", "_AUXS": "no_aux_near", "_XDOT": "plain_xdot"})
+
+
+def called(fn):
+    """A plant's plain ``xdot`` as a function the loop calls rather than inlines: the loop
+    has seven call sites (the RK4 stages of each mode), and seven copies of an n-link
+    model cost far more to compile than the call costs to run."""
+    return njit(error_model="numpy", _nrt=False)(fn.py_func)
 
 
 def _sizes(plant) -> dict[str, int]:
