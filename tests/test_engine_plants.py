@@ -64,8 +64,12 @@ def test_three_link_arm_tracks_a_reference_per_joint():
 
 @njit(cache=False, error_model="numpy", _nrt=False)
 def _pd_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    """A PD law on three joints, ``p = [kp (3), kd (3), record]``; with ``record`` set it
+    records the reference accelerations it is handed as its signals."""
     for j in range(u.shape[0]):
         u[j] = p[j] * (xd[2 * j] - x[2 * j]) + p[3 + j] * (xd[2 * j + 1] - x[2 * j + 1])
+        if p[6] > 0.5:
+            sig[j] = ad[j]
 
 
 KP, KD = np.array([100.0, 50.0, 15.0]), np.array([8.0, 4.0, 1.0])
@@ -81,7 +85,7 @@ class _PyPD(ab.ControllerBase):
 
 class _CompiledPD(_PyPD):
     def compiled(self):
-        return CompiledLaw(_pd_law, np.r_[KP, KD], n_q=3)
+        return CompiledLaw(_pd_law, np.r_[KP, KD, 0.0], n_q=3)
 
 
 @pytest.mark.parametrize("ts", [0.0, 1e-3])
@@ -101,18 +105,12 @@ def test_compiled_and_python_controllers_agree_on_three_links(ts):
 
 
 def test_laws_see_the_reference_acceleration():
-    @njit(cache=False, error_model="numpy", _nrt=False)
-    def law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
-        for j in range(u.shape[0]):
-            u[j] = 0.0
-            sig[j] = ad[j]
-
     class Probe(ab.ControllerBase):
         name = "probe"
         signal_names = ("a1", "a2", "a3")
 
-        def compiled(self):
-            return CompiledLaw(law, np.zeros(1), n_signals=3)
+        def compiled(self):        # no gains: the arm stays at rest, the law records ad
+            return CompiledLaw(_pd_law, np.r_[np.zeros(6), 1.0], n_signals=3)
 
     ref = sinusoid(amplitude=[0.3, 0.2, 0.1], omega=[1.0, 2.0, 3.0]) + \
         quintic(start=0.0, end=1.0, t_start=0.1, duration=0.5)
