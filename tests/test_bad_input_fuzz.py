@@ -130,9 +130,10 @@ def test_generated_bad_fis_files_exit_0_or_2_with_one_line(data):
 def test_generated_scenarios_run_or_refuse_without_touching_other_files(data, existing):
     with project(data, FIS[0].encode()) as d:
         if existing:       # an earlier run's results: replaced whole, or left as they were
-            assert cli_main("run", "--out", "out", "--t-final", "0.002", cwd=d)[0] == 0
+            assert cli_main("run", "--out", "out", "--t-final", "0.002", "--no-figures", cwd=d)[0] == 0
         before = tree(d)
-        code, _, err = cli_main("run", "s.toml", "--out", "out", "--t-final", "0.002", cwd=d)
+        code, _, err = cli_main("run", "s.toml", "--out", "out", "--t-final", "0.002", "--no-figures",
+                                cwd=d)
         _judge(code, err)
         after = tree(d)
         outside = {k: v for k, v in after.items() if not k.startswith("out/")}

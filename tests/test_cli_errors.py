@@ -32,7 +32,7 @@ def _one_line_exit_2(code, err, needle):
 def test_sizes_over_the_limits_are_refused_before_allocation(tmp_path, body, needle):
     scen = tmp_path / "s.toml"
     scen.write_text('name = "x"\nt_final = 15.0\n' + body)
-    _one_line_exit_2(*cli_main("run", scen, "--out", tmp_path / "o")[::2], needle)
+    _one_line_exit_2(*cli_main("run", "--no-figures", scen, "--out", tmp_path / "o")[::2], needle)
     assert not (tmp_path / "o").exists()
 
 
@@ -100,7 +100,7 @@ def test_progress_lines_and_unwrapped_output_off_a_terminal(tmp_path):
     scen.write_text(scenario_toml("a-scenario-name-long-enough-to-pass-eighty-columns" * 2, 0.2,
                                   0.001, (0.05, 0.1), PID, integrator="check = false\n"))
     out = tmp_path / ("deep-folder-name-" * 6) / "results"
-    p = run_cli("run", str(scen), "--out", str(out))
+    p = run_cli("run", "--no-figures", str(scen), "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "simulating pid (0/1)" in p.stderr and "done in" in p.stderr   # stderr is a pipe
     lines = p.stdout.splitlines()
@@ -134,7 +134,7 @@ def test_help_shows_full_option_names_and_markup_is_not_swallowed(tmp_path):
 def test_values_that_crashed_or_were_silently_wrong(tmp_path, body, needle):
     scen = tmp_path / "s.toml"
     scen.write_text('name = "x"\nt_final = 1.0\n' + body if not body.startswith("t_final") else body)
-    _one_line_exit_2(*cli_main("run", scen, "--out", tmp_path / "o")[::2], needle)
+    _one_line_exit_2(*cli_main("run", "--no-figures", scen, "--out", tmp_path / "o")[::2], needle)
 
 
 def test_byte_order_mark_help_and_version(tmp_path):

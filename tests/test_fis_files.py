@@ -56,7 +56,7 @@ def test_non_utf8_fis_and_scenario_are_one_line_errors(tmp_path):
     assert code == 2 and err.count("\n") == 1 and "not UTF-8" in err
     scen = tmp_path / "s.toml"
     scen.write_bytes(b'name = "caf\xe9"\n')
-    code, _, err = cli_main("run", scen, "--out", tmp_path / "out")
+    code, _, err = cli_main("run", "--no-figures", scen, "--out", tmp_path / "out")
     assert code == 2 and "line 1: not UTF-8" in err
     assert not (tmp_path / "out").exists()
 
@@ -67,7 +67,7 @@ def test_truncated_fis_in_a_scenario_is_refused_before_anything_runs(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(scenario_toml("t", 0.1, 0.001, (0.0, 0.05), '[[controllers]]\ntype = "fuzzy"\n'
                                   'fis = ["K1.fis", "K3.fis"]\n'))
-    code, _, err = cli_main("run", scen, "--out", tmp_path / "out")
+    code, _, err = cli_main("run", "--no-figures", scen, "--out", tmp_path / "out")
     assert code == 2 and "K1.fis" in err and "NumRules=25" in err
     assert not (tmp_path / "out").exists()
 
@@ -83,7 +83,7 @@ def test_rules_that_never_fire_are_flagged_and_printed(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(scenario_toml("t", 0.1, 0.001, (0.0, 0.05), '[[controllers]]\ntype = "fuzzy"\n'
                                   'fis = ["K1.fis", "K3.fis"]\n', integrator="check = false\n"))
-    code, out, err = cli_main("run", scen, "--out", tmp_path / "out")
+    code, out, err = cli_main("run", "--no-figures", scen, "--out", tmp_path / "out")
     assert code == 0, err
     assert "fuzzy: warning: fuzzy: no rule of scheduler 'K1_scheduler' fired" in out
     doc = json.loads((tmp_path / "out" / "metrics.json").read_text())["controllers"]["fuzzy"]

@@ -37,7 +37,7 @@ def test_out_never_deletes_a_folder_armbench_did_not_write(project, target, monk
     scen = {"inputs": "inputs/s.toml"}.get(target, "s.toml")
     out = {"~": str(project / "home"), "here": str(project)}.get(target, target)
     before = tree(project.parent) if target == ".." else tree(project)
-    code, _, err = cli_main("run", scen, "--out", out, cwd=project)
+    code, _, err = cli_main("run", "--no-figures", scen, "--out", out, cwd=project)
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("error: --out")
     after = tree(project.parent) if target == ".." else tree(project)
@@ -51,7 +51,7 @@ def test_out_refuses_results_of_another_kind(project, tmp_path):
     (mc / "chunks").mkdir()
     (mc / "chunks" / "chunk-00000.parquet").write_bytes(b"data")
     before = tree(mc)
-    code, _, err = cli_main("run", "s.toml", "--out", "mc", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "mc", cwd=project)
     assert code == 2 and "armbench montecarlo" in err
     assert tree(mc) == before
     code, _, err = cli_main("montecarlo", "s.toml", "--out", "r", "--samples", "1", cwd=project)
@@ -64,17 +64,17 @@ def test_out_refuses_results_of_another_kind(project, tmp_path):
 def test_rerun_replaces_its_own_folder_and_an_empty_one(project):
     (project / "empty").mkdir()
     for out in ("empty", "empty", "new/deeper"):
-        code, _, err = cli_main("run", "s.toml", "--out", out, cwd=project)
+        code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", out, cwd=project)
         assert code == 0, err
         assert marker_kind(project / out) == "run"
     assert not [p for p in project.iterdir() if p.name.startswith(".")]
 
 
 def test_interrupted_replacement_is_restored_or_finished(project):
-    assert cli_main("run", "s.toml", "--out", "res", cwd=project)[0] == 0
+    assert cli_main("run", "--no-figures", "s.toml", "--out", "res", cwd=project)[0] == 0
     # an interrupt between the two renames: the old results only in .res.old-<pid>
     os.replace(project / "res", project / ".res.old-4242")
-    code, _, err = cli_main("run", "s.toml", "--out", "res", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "res", cwd=project)
     assert code == 0 and "restored" in err
     assert marker_kind(project / "res") == "run" and (project / "res" / "metrics.json").exists()
     assert not (project / ".res.old-4242").exists()
@@ -83,7 +83,7 @@ def test_interrupted_replacement_is_restored_or_finished(project):
     (project / ".res.old-77" / MARKER).write_text(json.dumps({"kind": "run"}))
     (project / ".res.partial-abc").mkdir()
     (project / ".res.partial-abc" / MARKER).write_text(json.dumps({"kind": "run"}))
-    code, _, err = cli_main("run", "s.toml", "--out", "res", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "res", cwd=project)
     assert code == 0 and "removed .res.old-77" in err and "removed .res.partial-abc" in err
     assert sorted(p.name for p in project.iterdir()) == ["notes.txt", "res", "s.toml"]
 
@@ -186,12 +186,12 @@ def test_marker_names_the_kind(tmp_path):
 
 
 def test_a_results_folder_holding_anything_else_is_not_replaced(project):
-    assert cli_main("run", "s.toml", "--out", "nest", cwd=project)[0] == 0
+    assert cli_main("run", "--no-figures", "s.toml", "--out", "nest", cwd=project)[0] == 0
     assert cli_main("montecarlo", "s.toml", "--out", "nest/mc", "--samples", "1", "--threads", "1",
                     cwd=project)[0] == 0
     (project / "nest" / "notes.txt").write_text("mine")
     before = tree(project / "nest")
-    code, _, err = cli_main("run", "s.toml", "--out", "nest", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "nest", cwd=project)
     assert code == 2 and "which armbench did not write there" in err
     assert tree(project / "nest") == before
 
@@ -200,15 +200,15 @@ def test_links_lock_the_real_folder_and_are_written_through(project):
     (project / "real").mkdir()
     (project / "link").symlink_to(project / "real")
     with claim_output(project / "real", "run"):
-        code, _, err = cli_main("run", "s.toml", "--out", "link", cwd=project)
+        code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "link", cwd=project)
     assert code == 2 and "another armbench run" in err
-    code, _, err = cli_main("run", "s.toml", "--out", "link", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "link", cwd=project)
     assert code == 0, err
     assert (project / "link").is_symlink() and marker_kind(project / "real") == "run"
     # a link where the lock file goes is never followed
     (project / "precious.txt").write_text("precious")
     (project / ".lk.lock").symlink_to(project / "precious.txt")
-    code, _, err = cli_main("run", "s.toml", "--out", "lk", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "lk", cwd=project)
     assert code == 2 and "it is a link" in err
     assert (project / "precious.txt").read_text() == "precious"
 
@@ -216,7 +216,7 @@ def test_links_lock_the_real_folder_and_are_written_through(project):
 def test_replacement_keeps_the_folder_permissions(project):
     (project / "r").mkdir(mode=0o755)
     (project / "r").chmod(0o751)
-    assert cli_main("run", "s.toml", "--out", "r", cwd=project)[0] == 0
+    assert cli_main("run", "--no-figures", "s.toml", "--out", "r", cwd=project)[0] == 0
     assert (project / "r").stat().st_mode & 0o777 == 0o751
 
 
@@ -248,7 +248,7 @@ def test_disk_errors_are_one_line_exit_2(project, monkeypatch):
         raise OSError(errno.ENOSPC, "No space left on device", "metrics.json")
 
     monkeypatch.setattr(run, "write_json", full)
-    code, _, err = cli_main("run", "s.toml", "--out", "r", cwd=project)
+    code, _, err = cli_main("run", "--no-figures", "s.toml", "--out", "r", cwd=project)
     last = err.splitlines()[-1]
     assert code == 2 and last == "error: cannot write or read metrics.json: No space left on device"
     assert not (project / "r").exists() and not list(project.glob(".r.*"))

@@ -29,7 +29,7 @@ name = "user"
 type = "fuzzy"
 fis = ["fis/K1_scheduler.fis", "fis/K3_scheduler.fis"]
 """)
-    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
+    p = run_cli("run", "--no-figures", str(sc), "--out", str(tmp_path / "out"))
     assert p.returncode == 0, p.stderr
     doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
     a, b = doc["controllers"]["builtin"], doc["controllers"]["user"]
@@ -44,7 +44,7 @@ fis = ["fis/K1_scheduler.fis", "fis/K3_scheduler.fis"]
 def test_missing_fis_file_is_a_one_line_error(tmp_path):
     sc = tmp_path / "s.toml"
     sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\nfis = "nope.fis"\n')
-    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
+    p = run_cli("run", "--no-figures", str(sc), "--out", str(tmp_path / "out"))
     assert p.returncode == 2 and "controllers[0].fis" in p.stderr and "not found" in p.stderr
 
 
@@ -61,11 +61,11 @@ def test_rule_activationrun_cli():
 def test_table_inference_from_a_scenario(tmp_path):
     sc = tmp_path / "s.toml"
     sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\ninference = "lut"\n')
-    p = run_cli("run", str(sc), "--out", str(tmp_path / "bad"))
+    p = run_cli("run", "--no-figures", str(sc), "--out", str(tmp_path / "bad"))
     assert p.returncode == 2 and "controllers[0].inference" in p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "bad").exists()
     sc.write_text(BASE + '[[controllers]]\ntype = "fuzzy"\ninference = "table"\n'
                   'table_points = 257\n')
-    p = run_cli("run", str(sc), "--out", str(tmp_path / "out"))
+    p = run_cli("run", "--no-figures", str(sc), "--out", str(tmp_path / "out"))
     assert p.returncode == 0, p.stderr
     assert 'inference = "table"' in (tmp_path / "out" / "scenario.toml").read_text()
