@@ -41,6 +41,11 @@ CONTROLLERS: dict[str, object] = {
     "pid": "armbench.controllers.pid:PID",
     "fuzzy": "armbench.controllers.fuzzy.controller:FuzzyGainScheduler",
     "mpc": "armbench.controllers.mpc:MPC",
+    "ltv_mpc": "armbench.controllers.mpc:LTVMPC",
+    "offset_free_mpc": "armbench.controllers.offset_free:OffsetFreeMPC",
+    "computed_torque": "armbench.controllers.computed_torque:ComputedTorque",
+    "sliding_mode": "armbench.controllers.sliding_mode:SlidingMode",
+    "lqr": "armbench.controllers.lqr:LQR",
 }
 
 
