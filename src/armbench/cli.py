@@ -154,47 +154,6 @@ def paper(
     say(f"report: {out_dir / 'report.html'} (and report.md, metrics.json{tables})")
 
 
-@app.command()
-def tune(
-    which: Annotated[str, typer.Argument(help="mpc (weights) or fuzzy (output-gain universe).")],
-    out_file: Annotated[Path | None, typer.Option("--out", help="Also write the rows as JSON.")] = None,
-) -> None:
-    """Sensitivity sweeps on the nominal paper scenario (the runs behind the defaults)."""
-    import json
-
-    from rich.table import Table
-
-    from .studies.outputs import clean_json
-    from .studies.tuning import best, fuzzy_gain_sweep, mpc_weight_sweep
-
-    if which not in ("mpc", "fuzzy"):
-        raise UserError(f"which: must be mpc or fuzzy, got {which!r}")
-    if out_file is not None:
-        _check_out_file(out_file, f"tune_{which}")
-    with _progress() as prog:
-        prog.add_task(f"sweeping {which}", total=None)
-        rows = mpc_weight_sweep() if which == "mpc" else fuzzy_gain_sweep()
-    keys = ["q_pos", "q_vel", "r"] if which == "mpc" else ["k_centre", "k_spread", "k_range"]
-    table = Table(title=f"{which} sweep (IAE e1..e4)")
-    for k in keys + ["status", "step", "IAE e1..e4", "IAE(e1)+IAE(e3)"]:
-        table.add_column(k)
-    for r in rows:
-        iae = "—" if r["IAE"] is None else ", ".join(f"{v:.3g}" for v in r["IAE"])
-        pos = "—" if r["iae_pos"] is None else f"{r['iae_pos']:.4g}"
-        st = r["status"] + (f" at {r['diverged_at']:.3g} s" if r["diverged_at"] else "")
-        table.add_row(*[str(r[k]) for k in keys], st, f"{r['step']:g}", iae, pos)
-    out.print(table)
-    b = best(rows)
-    if b is not None:
-        say("best: " + ", ".join(f"{k} = {b[k]}" for k in keys))
-    if out_file is not None:
-        doc = {"armbench_kind": f"tune_{which}", "rows": rows, "best": b}
-        tmp = out_file.with_name(f".{out_file.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(clean_json(doc), indent=2))
-        os.replace(tmp, out_file)
-        say(f"written: {out_file}")
-
-
 def _check_out_file(path: Path, kind: str) -> None:
     """Refuse a results file armbench could not write, or one it did not write itself."""
     import json
@@ -217,8 +176,11 @@ def _check_out_file(path: Path, kind: str) -> None:
 
 
 from .cli_montecarlo import montecarlo  # noqa: E402
+from .cli_tune import compare, tune  # noqa: E402
 
 app.command()(montecarlo)
+app.command()(tune)
+app.command()(compare)
 
 
 @app.command()

@@ -15,7 +15,13 @@ over the horizon) or ``"preview"`` (the true future ``d``: eq. 14's ``T`` term).
 
 With ``u_max`` or ``du_max`` the moves solve a QP with OSQP (warm-started, one solver
 per arm); a failed or infeasible solve holds the last torque and is flagged in the
-``qp_fail`` signal.  Without active limits the QP equals the closed form.
+``qp_fail`` signal.  Without active limits the QP equals the closed form.  These QP limits
+need a fixed model (``paper``, ``jacobian``); the relinearising models solve the
+unconstrained law every sample.  Saturation of the torque at the plant input is no part of
+the controller and applies to every model alike.
+
+:class:`LTVMPC` (``type = "ltv_mpc"``) is the same controller with defaults for the
+relinearised model: ``ltv_rest`` at ``Ts = 1 ms`` with ``q = (1e6, 0, 1e6, 0)``.
 """
 
 from __future__ import annotations
@@ -31,13 +37,17 @@ from ..plants.two_link import TwoLinkArm
 from .base import CompiledController, CompiledLaw
 from .mpc_law import HEAD, hessian_and_gain, ltv_model, mpc_law, prediction
 
-__all__ = ["MPC", "DEFAULT_Q", "DEFAULT_R"]
+__all__ = ["MPC", "DEFAULT_Q", "DEFAULT_R", "LTVMPC", "LTVMPCSettings", "MPCSettings"]
 
 #: Default weights (see docs/mpc.md for the tuning run that chose them).
 DEFAULT_Q = (1.0e3, 0.0, 1.0e3, 0.0)
 DEFAULT_R = (1.0, 1.0)
 _DIST = {"none": 0, "measured": 1, "preview": 2}
 MODELS = ("paper", "jacobian", "ltv", "ltv_rest")
+LTV_MODELS = ("ltv", "ltv_rest")
+#: Defaults of :class:`LTVMPC` (docs/mpc.md, "LTV MPC").
+LTV_Q = (1.0e6, 0.0, 1.0e6, 0.0)
+LTV_SAMPLE_TIME = 0.001
 
 
 @dataclass(frozen=True)
@@ -62,8 +72,9 @@ class MPCSettings:
             raise ScenarioError(f"{key}.control_horizon: must be <= horizon ({self.horizon}), "
                                 f"got {self.control_horizon}")
         for k in ("u_max", "du_max"):
-            if getattr(self, k) is not None and self.model.startswith("ltv"):
-                raise ScenarioError(f"{key}.{k}: limits need model 'paper' or 'jacobian'")
+            if getattr(self, k) is not None and self.model in LTV_MODELS:
+                raise ScenarioError(f"{key}.{k}: QP torque limits need model 'paper' or 'jacobian' "
+                                    f"(model {self.model!r} solves the unconstrained law)")
 
     def to_dict(self) -> dict:
         return {f.name: (list(v) if isinstance(v, tuple) else v)
@@ -77,12 +88,13 @@ class MPC(CompiledController):
     """Linear MPC; see the module docstring for the options."""
 
     Settings = MPCSettings
+    type_name = "mpc"
 
     @classmethod
     def from_settings(cls, name: str, s: MPCSettings, plant=None) -> MPC:
         if plant is not None and getattr(plant, "type_name", None) != "two_link":
-            raise ScenarioError(f"controllers '{name}': type 'mpc' designs on the two-link arm's "
-                                f"model; the plant is {type(plant).__name__}")
+            raise ScenarioError(f"controllers '{name}': type '{cls.type_name}' designs on the "
+                                f"two-link arm's model; the plant is {type(plant).__name__}")
         return cls(model=s.model, horizon=s.horizon, control_horizon=s.control_horizon,
                    sample_time=s.sample_time, q=s.q, r=s.r, disturbance=s.disturbance,
                    x_op=s.x_op, u_max=s.u_max, du_max=s.du_max, plant=plant, name=name)
@@ -126,8 +138,9 @@ class MPC(CompiledController):
             if v is not None and not np.all(v > 0):
                 raise ValueError(f"mpc.{nm}: limits must be > 0, got {v.tolist()}")
         self.constrained = self.u_max is not None or self.du_max is not None
-        if self.constrained and model.startswith("ltv"):
-            raise ValueError("mpc: torque limits are available for the 'paper' and 'jacobian' models")
+        if self.constrained and model in LTV_MODELS:
+            raise ValueError("mpc: QP torque limits (u_max, du_max) are available for the 'paper' and "
+                             "'jacobian' models")
         self.signal_names = ("qp_fail",) if self.constrained else ()
         self._build()
         self._ref = None
@@ -276,6 +289,38 @@ class MPC(CompiledController):
         if not self.constrained:
             return np.zeros((np.asarray(x).shape[0], 0))
         return getattr(self, "_fail", np.zeros(np.asarray(x).shape[0]))[:, None]
+
+
+@dataclass(frozen=True)
+class LTVMPCSettings(MPCSettings):
+    """``type = "ltv_mpc"``: :class:`MPCSettings` with the relinearised models only and
+    their defaults (``ltv_rest``, ``Ts = 1 ms``, ``q = (1e6, 0, 1e6, 0)``)."""
+
+    model: str = setting("ltv_rest", choices=LTV_MODELS)
+    sample_time: float = setting(LTV_SAMPLE_TIME, lo=0.0, lo_open=True, doc="s")
+    q: tuple[float, ...] = setting(LTV_Q, length=4, lo=0.0)
+
+
+_L = LTVMPCSettings()
+
+
+class LTVMPC(MPC):
+    """Linear MPC relinearised every sample (``ltv_rest`` by default): :class:`MPC` with the
+    defaults of :class:`LTVMPCSettings`."""
+
+    Settings = LTVMPCSettings
+    type_name = "ltv_mpc"
+
+    def __init__(self, model: str = _L.model, horizon: int = _L.horizon,
+                 control_horizon: int = _L.control_horizon, sample_time: float = _L.sample_time,
+                 q=_L.q, r=_L.r, disturbance: str = _L.disturbance, x_op=_L.x_op,
+                 u_max=_L.u_max, du_max=_L.du_max,
+                 plant: TwoLinkArm | None = None, name: str = "ltv_mpc") -> None:
+        if not isinstance(model, str) or model not in LTV_MODELS:
+            raise ValueError(f"ltv_mpc.model: must be one of {', '.join(LTV_MODELS)}, got {model!r}")
+        super().__init__(model=model, horizon=horizon, control_horizon=control_horizon,
+                         sample_time=sample_time, q=q, r=r, disturbance=disturbance, x_op=x_op,
+                         u_max=u_max, du_max=du_max, plant=plant, name=name)
 
 
 def ltv_gain_check(x, u_prev, plant: TwoLinkArm, ts: float):

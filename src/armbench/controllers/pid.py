@@ -102,6 +102,10 @@ class PIDSettings:
     on the two-link arm), ``sample_time`` (s, 0 = continuous) and ``u_max`` (N*m per joint,
     a number for every joint; ``inf`` for none)."""
 
+    #: What an arena (:mod:`armbench.arena`) sets: its sample time and its actuator limit
+    #: (which the clamping anti-windup then knows).
+    ARENA_FIELDS = ("sample_time", "u_max")
+
     joints: tuple[PIDGains, ...] = PAPER_GAINS
     sample_time: float = 0.0
     u_max: float | tuple[float, ...] = math.inf       # one for every joint, or one per joint

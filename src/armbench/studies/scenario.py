@@ -22,6 +22,7 @@ from typing import Any
 import tomli_w
 
 from .._io import decode_text
+from ..arena import Arena
 from ..config import Context, ScenarioError, _plain, number, table, vector
 from ..config import no_unknown as _no_unknown
 from ..limits import LimitError, check_memory, check_steps
@@ -51,11 +52,14 @@ class Scenario:
     controllers: tuple[ControllerSpec, ...] = ()
     uncertainty: tuple[tuple[str, Any], ...] = ()
     base_dir: Path | None = field(default=None, compare=False, repr=False)
+    arena: Arena = field(default_factory=Arena)
+    #: What the arena changed that a reader should know (one line each).
+    notes: tuple[str, ...] = field(default=(), compare=False, repr=False)
 
     @classmethod
     def from_dict(cls, d: dict, base_dir: Path | None = None) -> Scenario:
         d = table("scenario", d)
-        _no_unknown("", d, [f.name for f in fields(cls) if f.name != "base_dir"])
+        _no_unknown("", d, [f.name for f in fields(cls) if f.name not in ("base_dir", "notes")])
         name = d.get("name", "scenario")
         if not isinstance(name, str):
             raise ScenarioError(f"name: must be a string, got {name!r}")
@@ -83,7 +87,12 @@ class Scenario:
         from .uncertainty import resolve_uncertainty
 
         unc = resolve_uncertainty(d.get("uncertainty", {}), plant.settings, nq, nu)
-        sc = cls(name, t_final, x0, plant, integ, ref, dist, specs, tuple(unc.items()), base_dir)
+        arena = Arena.from_dict("arena", d.get("arena", {}), 2 * nq, nu)
+        notes: list[str] = []
+        if not arena.empty:
+            specs = tuple(c.in_arena(arena, t_final, 2 * nq, nu, notes) for c in specs)
+        sc = cls(name, t_final, x0, plant, integ, ref, dist, specs, tuple(unc.items()), base_dir,
+                 arena, tuple(notes))
         sc._check_steps()
         return sc
 
@@ -153,6 +162,8 @@ class Scenario:
         }
         if self.uncertainty:
             out["uncertainty"] = _plain(dict(self.uncertainty))
+        if not self.arena.empty:
+            out["arena"] = self.arena.to_dict()
         return out
 
     def to_toml(self) -> str:

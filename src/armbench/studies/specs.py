@@ -246,6 +246,10 @@ class ControllerSpec:
     type: str
     settings: Any = None
     base_dir: Path | None = field(default=None, compare=False)
+    #: The scenario's arena and ``(t_final, n_x, n_u)`` (:mod:`armbench.arena`): set by the
+    #: scenario, applied by :meth:`build`.
+    arena: Any = field(default=None, compare=False, repr=False)
+    shape: tuple = field(default=(), compare=False, repr=False)
 
     @classmethod
     def from_dict(cls, key: str, d: dict, base_dir: Path | None = None,
@@ -284,11 +288,25 @@ class ControllerSpec:
         files = getattr(self.kind, "input_files", None)
         return out + (list(files(self.settings)) if files is not None else [])
 
+    def in_arena(self, arena, t_final: float, n_x: int, n_u: int,
+                 notes: list[str] | None = None) -> ControllerSpec:
+        """This controller in the scenario's arena: its settings take the arena's sample time,
+        limit and disturbance knowledge where its type allows, and :meth:`build` wraps it."""
+        from dataclasses import replace
+
+        key = f"controllers '{self.name}'"
+        return replace(self, settings=arena.settings_for(self.kind, self.settings, key, notes),
+                       arena=arena, shape=(t_final, n_x, n_u))
+
     def build(self, plant=None):
         """The controller, designed (where its type designs on a model, as MPC does) on
-        ``plant``: the scenario's nominal plant (default: the paper's arm)."""
+        ``plant``: the scenario's nominal plant (default: the paper's arm), in the
+        scenario's arena (saturated, noisy) where it has one."""
         try:
-            return self.kind.from_settings(self.name, self.settings, plant)
+            ctrl = self.kind.from_settings(self.name, self.settings, plant)
+            if self.arena is not None:
+                ctrl = self.arena.wrap(ctrl, *self.shape)
+            return ctrl
         except ValueError as exc:
             if isinstance(exc, ScenarioError):
                 raise

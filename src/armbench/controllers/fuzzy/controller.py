@@ -9,7 +9,7 @@ import numpy as np
 
 from ..base import CompiledController, CompiledLaw
 from .fis import read_fis
-from .law import fuzzy_law, fuzzy_table_lane, fuzzy_table_law
+from .law import fuzzy_fast_law, fuzzy_law, fuzzy_table_lane, fuzzy_table_law
 from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
 from .settings import FuzzySettings
@@ -32,7 +32,9 @@ class FuzzyGainScheduler(CompiledController):
     sample_time:
         ``0`` for the continuous block (default) or a sample time in s.
     inference:
-        ``"exact"`` (default): full Mamdani inference at every call.  ``"table"``: each
+        ``"exact"`` (default): full Mamdani inference at every call (on the max-min fast
+        path, :mod:`~armbench.controllers.fuzzy.fast`, where every system allows it:
+        :attr:`fast_path`).  ``"table"``: each
         scheduler tabulated on ``table_points`` per input and interpolated
         (:mod:`~armbench.controllers.fuzzy.table`; two systems of two inputs only),
         the fuzzy loop about 25 times faster; :meth:`accuracy` gives each table's measured
@@ -86,6 +88,9 @@ class FuzzyGainScheduler(CompiledController):
                                             ("table1", t1.size), ("table2", t2.size)), n_q=2)
             return
         self.tables = ()
+        if all(s.fast_path for s in systems):
+            self._law = self._fast_law(on)
+            return
         parts = [np.array([on, float(len(systems))])]
         for s in systems:
             parts += [np.array([float(s.packed.size)]), s.packed]
@@ -94,6 +99,26 @@ class FuzzyGainScheduler(CompiledController):
             lay += [(f"system{i + 1}_size", 1), (f"system{i + 1}", sy.packed.size)]
         self._law = CompiledLaw(fuzzy_law, np.concatenate(parts), n_states=0, n_signals=3,
                                 layout=tuple(lay), n_q=2)
+
+    def _fast_law(self, on: float) -> CompiledLaw:
+        """The law on the max-min fast path (:func:`.law.fuzzy_fast_law`)."""
+        ns = len(self.systems)
+        offsets = []
+        at = 2 + 2 * ns
+        for s in self.systems:
+            offsets += [float(at), float(at + s.packed.size)]
+            at += s.fast_packed.size
+        params = np.concatenate([[on, float(ns)], offsets] + [s.fast_packed for s in self.systems])
+        lay = [("schedule_on", 1), ("n_systems", 1), ("offsets", 2 * ns)]
+        lay += [(f"system{i + 1}", s.fast_packed.size) for i, s in enumerate(self.systems)]
+        return CompiledLaw(fuzzy_fast_law, params, n_states=0, n_signals=3, layout=tuple(lay),
+                           n_q=2)
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether exact inference runs on the max-min fast path (every system's
+        :attr:`~armbench.controllers.fuzzy.FIS.fast_path`; never with table inference)."""
+        return self.inference == "exact" and self._law.kernel is fuzzy_fast_law
 
     @classmethod
     def from_design(cls, design: FuzzyDesign = DEFAULT_DESIGN, **kw) -> FuzzyGainScheduler:

@@ -1,10 +1,15 @@
 """The robust fuzzy control law, eq. (8): ``u_j = -K_(2j-1) e_(2j-1)``, ``e = x - x_d``.
 
-The gains come from Mamdani schedulers evaluated at every call.  Packed parameters:
-``[schedule_on, n_systems, len_1, fis_1..., (len_2, fis_2...)]`` where
+The gains come from Mamdani schedulers evaluated at every call.  Packed parameters of
+:func:`fuzzy_law`: ``[schedule_on, n_systems, len_1, fis_1..., (len_2, fis_2...)]`` where
 ``schedule_on`` is 0 for the states (the paper: inputs x1..x4) or 1 for the errors, and
 ``n_systems`` is 2 (K1 from (x1, x2), K3 from (x3, x4)) or 1 (one system with four
 inputs and two outputs).  Signals: ``K1``, ``K3`` and ``no_fire`` (bit mask).
+
+:func:`fuzzy_fast_law` is the same law where every system takes the max-min fast path
+(:mod:`.fast`); it allocates nothing.  Its parameters: ``[schedule_on, n_systems,
+(offset of system i, offset of its fast block) per system, system 1 with its block,
+...]``, the offsets counted from the start.
 """
 
 from __future__ import annotations
@@ -12,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .fast import fast_eval
 from .kernel import H_WORK, fis_eval
+from .stack import stack_empty
 from .table import table_eval, table_nofire
 
 
@@ -42,6 +49,26 @@ def fuzzy_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
         f1 = p[3:3 + n1]
         work = np.empty(int(f1[H_WORK]))
         mask = fis_eval(f1, s, k, work)
+    u[0] = -k[0] * (x[0] - xd[0])
+    u[1] = -k[1] * (x[2] - xd[2])
+    sig[0] = k[0]
+    sig[1] = k[1]
+    sig[2] = float(mask)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
+def fuzzy_fast_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    """:func:`fuzzy_law` with the fast path's inference (:func:`.fast.fast_eval`)."""
+    on_error = p[0] > 0.5
+    s = stack_empty(4)
+    k = stack_empty(2)
+    for i in range(4):
+        s[i] = x[i] - xd[i] if on_error else x[i]
+    if int(p[1]) == 2:
+        mask = fast_eval(p, int(p[2]), int(p[3]), s[0:2], k[0:1])
+        mask |= fast_eval(p, int(p[4]), int(p[5]), s[2:4], k[1:2]) << 1
+    else:
+        mask = fast_eval(p, int(p[2]), int(p[3]), s, k)
     u[0] = -k[0] * (x[0] - xd[0])
     u[1] = -k[1] * (x[2] - xd[2])
     sig[0] = k[0]

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import fast as F
 from . import kernel as K
 from . import packed as P
 from .membership import MF_CODES, PIECEWISE_LINEAR, packed_params, validate_mf
@@ -117,6 +118,7 @@ class FIS:
     no_fire: tuple[float, ...] | None = None
     type: str = "mamdani"
     _flat: np.ndarray = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+    _fast: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inputs", tuple(self.inputs))
@@ -179,6 +181,9 @@ class FIS:
             raise ValueError(f"fis {self.name!r}: no_fire needs one finite value per output")
         object.__setattr__(self, "no_fire", nf)
         object.__setattr__(self, "_flat", self._pack())
+        reason = F.fast_reason(self)
+        object.__setattr__(self, "_fast", None if reason is not None else
+                           np.concatenate([self._flat, F.build_fast(self)]))
 
     # ---------------------------------------------------------------- packing
     def _pack(self) -> np.ndarray:
@@ -253,9 +258,27 @@ class FIS:
         """The float64 vector the compiled kernels read."""
         return self._flat
 
+    @property
+    def fast_path(self) -> bool:
+        """Whether exact inference takes the max-min fast path (:mod:`.fast`): centroid,
+        min implication, max aggregation, piecewise-linear output sets, no NOT consequent
+        (:attr:`fast_path_reason` says why not)."""
+        return self._fast is not None
+
+    @property
+    def fast_path_reason(self) -> str | None:
+        """Why the system does not take the fast path (``None`` where it does)."""
+        return F.fast_reason(self)
+
+    @property
+    def fast_packed(self) -> np.ndarray | None:
+        """:attr:`packed` followed by the fast path's block (``None`` without the fast path);
+        the block starts at ``packed.size``."""
+        return self._fast
+
     def with_(self, **changes) -> FIS:
         """A copy with fields changed (for example ``mode="matlab"``)."""
-        return replace(self, _flat=None, **changes)
+        return replace(self, _flat=None, _fast=None, **changes)
 
     # ------------------------------------------------------------- evaluation
     def _inputs(self, x) -> np.ndarray:
@@ -269,18 +292,31 @@ class FIS:
             raise ValueError(f"fis {self.name!r}: inputs must be finite")
         return np.ascontiguousarray(x)
 
-    def evaluate_full(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """Outputs ``(N, n_outputs)`` and a boolean mask ``(N, n_outputs)``: no rule fired."""
+    def evaluate_full(self, x, path: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+        """Outputs ``(N, n_outputs)`` and a boolean mask ``(N, n_outputs)``: no rule fired.
+
+        ``path``: ``"auto"`` (the fast path where :attr:`fast_path`, else the general
+        kernel), ``"general"`` (the general kernel always) or ``"fast"`` (refused
+        without the fast path).
+        """
+        if path not in ("auto", "fast", "general"):
+            raise ValueError(f"fis {self.name!r}: path must be auto, fast or general, got {path!r}")
+        if path == "fast" and self._fast is None:
+            raise ValueError(f"fis {self.name!r}: no fast path ({self.fast_path_reason})")
         x = self._inputs(x)
         out = np.empty((x.shape[0], len(self.outputs)))
         masks = np.empty(x.shape[0], dtype=np.int64)
-        K.fis_eval_batch(self._flat, x, out, masks)
+        if path != "general" and self._fast is not None:
+            F.fast_eval_batch(self._fast, self._flat.size, x, out, masks)
+        else:
+            K.fis_eval_batch(self._flat, x, out, masks)
         bits = (masks[:, None] >> np.arange(len(self.outputs))[None]) & 1
         return out, bits.astype(bool)
 
-    def evaluate(self, x) -> np.ndarray:
-        """Crisp outputs ``(N, n_outputs)`` for inputs ``(N, n_inputs)``."""
-        return self.evaluate_full(x)[0]
+    def evaluate(self, x, path: str = "auto") -> np.ndarray:
+        """Crisp outputs ``(N, n_outputs)`` for inputs ``(N, n_inputs)`` (``path``: see
+        :meth:`evaluate_full`)."""
+        return self.evaluate_full(x, path)[0]
 
     def activations(self, x) -> np.ndarray:
         """Firing strength of every rule, weight included: ``(N, n_rules)``."""

@@ -1,0 +1,130 @@
+"""The report of ``armbench compare``: Pareto fronts, the table at equal effort, robustness
+with intervals, and the paper's claims in plain words."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .render import Block, fmt, render_html, render_markdown
+
+__all__ = ["fair_blocks", "write_report", "wilson"]
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson's 95 % interval of a proportion ``k / n``."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def _params(p: dict) -> str:
+    return ", ".join(f"{k} {v:.4g}" for k, v in p.items())
+
+
+def _arena_text(a: dict) -> str:
+    parts = []
+    if "u_max" in a:
+        parts.append(f"actuator limit {', '.join(fmt(v) for v in a['u_max'])} N·m (saturation "
+                     "at the plant's input)")
+    if "sample_time" in a:
+        ts = a["sample_time"]
+        parts.append("every controller continuous" if ts == 0 else
+                     f"every controller sampled at {fmt(ts)} s")
+    if "noise" in a:
+        parts.append(f"measurement noise σ = {', '.join(fmt(v) for v in a['noise'])}")
+    parts.append({"own": "disturbance knowledge as each controller's own setting",
+                  "none": "no controller knows the disturbance",
+                  "measured": "every controller measures the disturbance",
+                  "preview": "every controller previews the disturbance"}[a["disturbance"]])
+    return "; ".join(parts)
+
+
+def fair_blocks(sc, doc: dict, figures: bool) -> list[Block]:
+    b = [Block("h1", f"armbench compare: {doc['scenario']}")]
+    bud = doc["budget"]
+    b.append(Block("p", f"Every family below was tuned with the same budget — **{bud['trials_per_family']} "
+                        f"trials** of {bud['sampler']}, seed {bud['seed']} — on the same objectives "
+                        "(tracking IAE(e1)+IAE(e3) and effort rms_u = sqrt(Σ∫u²dt / T)), in one "
+                        f"arena: {_arena_text(doc['arena'])}.  Every trial is step-checked; "
+                        "diverged and not-converged trials are kept and penalised.  A family's "
+                        "best design is its `ok` trial of least tracking error."))
+    claims = doc.get("claims_text") or []
+    if claims:
+        b.append(Block("h2", "The paper's claims at equal effort"))
+        b.append(Block("list", claims))
+    if figures:
+        b.append(Block("img", "figures/pareto.png",
+                       "Every ok trial of each family in (effort, tracking), and its Pareto front."))
+    b.append(Block("h2", "Best design of each family"))
+    rows = []
+    for n, f in doc["families"].items():
+        be = f["best"]
+        st = ", ".join(f"{k} {v}" for k, v in f["statuses"].items())
+        if be is None:
+            rows.append([n, f["type"], "none ok", "—", "—", "—", "—", st, "—"])
+            continue
+        rows.append([n, f["type"], be["status"], fmt(be["iae_pos"]),
+                     " ".join(fmt(v) for v in be["IAE"]), fmt(be["peak_u"]), fmt(be["rms_u"]), st,
+                     _params(be["params"])])
+    b.append(Block("table", (["family", "type", "status", "IAE(e1)+IAE(e3)", "IAE e1..e4",
+                              "peak_u (N·m)", "rms_u (N·m)", "trials", "parameters"], rows)))
+    ee = doc["equal_effort"]
+    if ee["levels_rms_u"]:
+        b.append(Block("h2", "Tracking at equal effort"))
+        b.append(Block("p", "IAE(e1)+IAE(e3) of each family's best trial using no more effort "
+                            "(rms_u) than the level; the levels are the efforts of each family's "
+                            "best design.  — : the family has no ok design that frugal."))
+        head = ["family"] + [f"≤ {fmt(lv)} N·m ({', '.join(ee['from'][lv])})"
+                             for lv in ee["levels_rms_u"]]
+        body = [[n] + [fmt(v) for v in vals] for n, vals in ee["iae_pos"].items()]
+        b.append(Block("table", (head, body)))
+    mc = doc.get("montecarlo")
+    if mc is not None:
+        b.append(Block("h2", "Robustness: the tuned designs in the paired Monte-Carlo"))
+        b.append(Block("p", f"{mc['n_samples']} arms drawn from the scenario's [uncertainty], "
+                            "the same arms for every family; every sample is checked at a second "
+                            "step.  Intervals: Wilson 95 % for fractions, bootstrap 95 % for means."))
+        rows = []
+        for n, r in mc["controllers"].items():
+            m = r["metrics"].get("iae_pos")
+            lo, hi = wilson(r["diverged"], r["n"])
+            bad = f"{r['diverged']}/{r['n']} [{100 * lo:.1f} %, {100 * hi:.1f} %]"
+            if m is None:
+                rows.append([n, bad, str(r["not_converged"]), "—", "—", "—"])
+                continue
+            rows.append([n, bad, str(r["not_converged"]), fmt(m["median"]),
+                         f"{fmt(m['mean'])} [{fmt(m['ci95'][0])}, {fmt(m['ci95'][1])}]",
+                         fmt(m["q95"])])
+        b.append(Block("table", (["family", "diverged [95 %]", "not converged",
+                                  "median IAE(e1)+IAE(e3)", "mean [95 %]", "95th percentile"],
+                                 rows)))
+        b.append(Block("p", mc.get("verdict", "")))
+    if doc.get("notes"):
+        b.append(Block("h2", "Notes"))
+        b.append(Block("list", doc["notes"]))
+    b.append(Block("h2", "Search spaces"))
+    b.append(Block("list", [f"{n}: {f['space_note']} — " + ", ".join(
+        f"{p['name']} in [{fmt(p['lo'])}, {fmt(p['hi'])}]{' (log)' if p['log'] else ''}"
+        for p in f["space"]) for n, f in doc["families"].items()]))
+    return b
+
+
+def write_report(folder: Path, sc, doc: dict, frames: dict, *, figures: bool = True) -> None:
+    """``report.md``, ``report.html`` and ``figures/pareto.png`` (and a history per family)."""
+    if figures:
+        from .tune_figures import history_figure, pareto_figure
+
+        fig = folder / "figures"
+        fig.mkdir(exist_ok=True)
+        pareto_figure(frames, fig / "pareto.png")
+        for n, df in frames.items():
+            history_figure(df, fig / f"history_{n}.png", n)
+    blocks = fair_blocks(sc, doc, figures)
+    (folder / "report.md").write_text(render_markdown(blocks))
+    (folder / "report.html").write_text(render_html(blocks, folder,
+                                                    title=f"armbench compare: {doc['scenario']}"))

@@ -1,0 +1,384 @@
+"""``armbench tune``: one controller of a scenario tuned on Optuna, resumable, step-checked.
+
+Each trial writes a point of the controller's search space (:mod:`.spaces`) into the
+scenario, rebuilds it (so the arena's limit, sample time, noise and knowledge apply to
+the trial exactly as to the scenario's own runs) and simulates the nominal arm with the
+scenario's integrator: every trial is step-checked.  The objective is the position
+tracking ``IAE(e1) + IAE(e3) + ...`` (``iae_pos``); with ``pareto`` also the control
+effort ``rms_u = sqrt(sum_j int u_j^2 dt / T)`` (N*m), for a Pareto front.  Trials that
+diverge or do not converge are kept, with penalised objectives (:func:`objective`).
+
+The study lives in ``DIR/study.db`` (SQLite): an interrupted tune resumes where it
+stopped (trials that were running are failed and asked again).  Trials run in parallel
+on threads (the compiled loops release the GIL) or on a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ScenarioError
+from ..results import Status
+from .scenario import Scenario
+from .spaces import Space, space_for
+
+__all__ = ["TunePlan", "evaluate", "objective", "run_tune", "trials_frame"]
+
+#: Added to the objective of a trial that stayed bounded but did not converge.
+PENALTY_NOT_CONVERGED = 10.0
+#: Objective of a diverged trial: ``PENALTY_DIVERGED * (2 - t_div / T)`` (earlier is worse).
+PENALTY_DIVERGED = 1.0e3
+#: Objective of a trial whose design could not be built or run.
+PENALTY_ERROR = 1.0e4
+SAMPLERS = ("tpe", "cmaes")
+
+
+@dataclass(frozen=True)
+class TunePlan:
+    """What a tune does; stored in ``DIR/tune_plan.json`` and checked on resume."""
+
+    scenario: dict
+    controller: str
+    type_name: str
+    trials: int
+    sampler: str = "tpe"
+    pareto: bool = False
+    seed: int = 0
+
+    def space(self) -> Space:
+        sc = Scenario.from_dict(self.scenario)
+        table = _table(self.scenario, self.controller)
+        return space_for(self.type_name, table, sc.plant.build().n_q)
+
+    def key(self) -> dict:
+        return {"scenario": self.scenario, "controller": self.controller,
+                "type": self.type_name, "sampler": self.sampler, "pareto": self.pareto,
+                "seed": self.seed}
+
+
+def _table(doc: dict, name: str) -> dict:
+    for c in doc["controllers"]:
+        if c["name"] == name:
+            return {k: v for k, v in c.items() if k not in ("name", "type")}
+    raise ScenarioError(f"--controller: no controller named {name!r} in the scenario "
+                        f"(it has {', '.join(c['name'] for c in doc['controllers'])})")
+
+
+def make_plan(sc: Scenario, controller: str, trials: int, sampler: str = "tpe",
+              pareto: bool = False, seed: int = 0) -> TunePlan:
+    if sampler not in SAMPLERS:
+        raise ScenarioError(f"--sampler: must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+    if sampler == "cmaes" and pareto:
+        raise ScenarioError("--sampler: cmaes optimises one objective; use tpe for a Pareto front")
+    doc = sc.to_dict()
+    spec = next((c for c in sc.controllers if c.name == controller), None)
+    if spec is None:
+        raise ScenarioError(f"--controller: no controller named {controller!r} in the scenario "
+                            f"(it has {', '.join(c.name for c in sc.controllers)})")
+    from ..registry import CONTROLLERS
+
+    type_name = spec.type
+    if type_name not in CONTROLLERS:
+        raise ScenarioError(f"--controller: {controller!r} is of type {type_name!r}, which has no "
+                            "search space (built-in types only)")
+    doc["controllers"] = [c for c in doc["controllers"] if c["name"] == controller]
+    plan = TunePlan(doc, controller, type_name, trials, sampler, pareto, seed)
+    plan.space()            # refuses a type without a space now, not in a trial
+    return plan
+
+
+def trial_scenario(plan_doc: dict, controller: str, type_name: str, values: dict) -> Scenario:
+    """The scenario with the controller's table at the point ``values``."""
+    doc = json.loads(json.dumps(plan_doc))
+    sc0 = Scenario.from_dict(doc)
+    space = space_for(type_name, _table(doc, controller), sc0.plant.build().n_q)
+    for c in doc["controllers"]:
+        if c["name"] == controller:
+            base = {k: v for k, v in c.items() if k not in ("name", "type")}
+            c.clear()
+            c.update({"name": controller, "type": type_name, **space.write(base, values)})
+    return Scenario.from_dict(doc)
+
+
+def evaluate(plan_doc: dict, controller: str, type_name: str, values: dict) -> dict:
+    """One trial: the nominal run of the design ``values``; status, metrics and the time."""
+    from ..simulate import simulate
+
+    t0 = time.perf_counter()
+    try:
+        sc = trial_scenario(plan_doc, controller, type_name, values)
+        arm = sc.plant.build()
+        ctrl = sc.controllers[0].build(arm)
+        r = simulate(arm, ctrl, sc.reference.build(), sc.disturbance.build(), sc.t_final,
+                     x0=sc.x0, integrator=sc.integrator.build(), record_dt=sc.t_final / 50)
+    except (ValueError, ArithmeticError) as exc:
+        return {"status": "error", "error": f"{type(exc).__name__}: {exc}",
+                "wall_s": time.perf_counter() - t0}
+    out = {"status": r.status.value, "step": r.step, "diverged_at": r.diverged_at,
+           "wall_s": time.perf_counter() - t0, "t_final": sc.t_final}
+    if r.metrics is not None:
+        m = r.metrics
+        out.update(IAE=list(m["IAE"]), ITAE=list(m["ITAE"]),
+                   iae_pos=float(sum(m["IAE"][0::2])), itae_pos=float(sum(m["ITAE"][0::2])),
+                   peak_u=float(max(m["peak_u"])),
+                   rms_u=float(math.sqrt(sum(m["effort"]) / sc.t_final)))
+    return out
+
+
+def objective(res: dict, pareto: bool) -> tuple[float, ...]:
+    """The (penalised) objectives of a trial's result: ``iae_pos`` (and ``rms_u``)."""
+    st = res["status"]
+    if st == Status.OK.value:
+        j = res["iae_pos"]
+    elif st == Status.NOT_CONVERGED.value and "iae_pos" in res:
+        j = res["iae_pos"] + PENALTY_NOT_CONVERGED
+    elif st == Status.DIVERGED.value:
+        frac = (res.get("diverged_at") or 0.0) / res.get("t_final", 1.0)
+        j = PENALTY_DIVERGED * (2.0 - min(max(frac, 0.0), 1.0))
+    else:
+        j = PENALTY_ERROR
+    if not (isinstance(j, float) and math.isfinite(j)):
+        j = PENALTY_ERROR
+    if not pareto:
+        return (j,)
+    e = res.get("rms_u", PENALTY_ERROR)
+    return (j, e if st == Status.OK.value and math.isfinite(e) else PENALTY_ERROR)
+
+
+def check_plan(out: Path, plan: TunePlan) -> None:
+    """A resumed study must be the same study: refuse another scenario, controller or sampler
+    (``out/tune_plan.json`` records it)."""
+    f = out / "tune_plan.json"
+    key = json.loads(json.dumps(plan.key()))
+    if f.exists():
+        try:
+            have = json.loads(f.read_text())
+        except ValueError:
+            have = None
+        if have != key:
+            raise ScenarioError(f"--out {str(out)!r}: holds a tune of another scenario, "
+                                "controller or sampler; choose another folder")
+        return
+    _replace(f, lambda p: p.write_text(json.dumps(key, indent=2)))
+
+
+def _sampler(plan: TunePlan):
+    import optuna
+
+    if plan.sampler == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=plan.seed, warn_independent_sampling=False)
+    return optuna.samplers.TPESampler(seed=plan.seed, multivariate=True, group=False,
+                                      n_startup_trials=max(5, min(20, plan.trials // 5)))
+
+
+def _suggest(trial, space: Space) -> dict:
+    return {p.name: trial.suggest_float(p.name, p.lo, p.hi, log=p.log) for p in space.params}
+
+
+def open_study(plan: TunePlan, out: Path):
+    """The study in ``out/study.db`` (created or loaded), with its stale trials failed and
+    asked again."""
+    import optuna
+    from optuna.trial import TrialState
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{out / 'study.db'}")
+    study = optuna.create_study(storage=storage, study_name=plan.controller,
+                                directions=["minimize"] * (2 if plan.pareto else 1),
+                                sampler=_sampler(plan), load_if_exists=True)
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
+        if t.state == TrialState.RUNNING:
+            study.tell(t.number, state=TrialState.FAIL)
+            study.enqueue_trial(t.params, skip_if_exists=False)
+    return study
+
+
+def _counted(study) -> int:
+    from optuna.trial import TrialState
+
+    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+
+
+def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
+             on_trial: Callable[[int, int], None] | None = None):
+    """Run the study to ``plan.trials`` completed trials (counting those of an earlier run);
+    ``client``: a Dask client (else ``jobs`` threads).  Returns the study."""
+    study = open_study(plan, out)
+    space = plan.space()
+    todo = plan.trials - _counted(study)
+    done = plan.trials - max(todo, 0)
+    if on_trial:
+        on_trial(done, plan.trials)
+    if todo <= 0:
+        return study
+    pool = None if client is not None else ThreadPoolExecutor(max(1, jobs))
+    width = max(1, jobs)
+    running: dict = {}
+
+    def submit() -> None:
+        trial = study.ask()
+        values = _suggest(trial, space)
+        args = (plan.scenario, plan.controller, plan.type_name, values)
+        fut = client.submit(evaluate, *args, pure=False) if client is not None else \
+            pool.submit(evaluate, *args)
+        running[fut] = trial
+
+    try:
+        asked = 0
+        while asked < min(width, todo):
+            submit()
+            asked += 1
+        while running:
+            if client is not None:
+                from dask.distributed import wait as dwait
+
+                fin = dwait(list(running), return_when="FIRST_COMPLETED").done
+            else:
+                fin = wait(list(running), return_when=FIRST_COMPLETED).done
+            for fut in fin:
+                trial = running.pop(fut)
+                res = fut.result()
+                for k, v in _attrs(res).items():
+                    trial.set_user_attr(k, v)
+                study.tell(trial, objective(res, plan.pareto))
+                done += 1
+                if on_trial:
+                    on_trial(done, plan.trials)
+                if asked < todo:
+                    submit()
+                    asked += 1
+    finally:
+        for fut in running:        # interrupted: the trial is failed and asked again on resume
+            fut.cancel()
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return study
+
+
+def _attrs(res: dict) -> dict:
+    out = {}
+    for k, v in res.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None
+        out[k] = v
+    return out
+
+
+def trials_frame(study, plan: TunePlan):
+    """The trial table: one row per trial (number, state, objectives, status, metrics,
+    parameters ``param.<name>``)."""
+    import pandas as pd
+
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        a = t.user_attrs
+        row = {"number": t.number, "state": t.state.name, "status": a.get("status"),
+               "objective": t.values[0] if t.values else math.nan,
+               "iae_pos": a.get("iae_pos"), "itae_pos": a.get("itae_pos"),
+               "rms_u": a.get("rms_u"), "peak_u": a.get("peak_u"), "step": a.get("step"),
+               "diverged_at": a.get("diverged_at"), "wall_s": a.get("wall_s"),
+               "error": a.get("error")}
+        for i in range(4):
+            for k in ("IAE", "ITAE"):
+                vals = a.get(k) or []
+                row[f"{k}_e{i + 1}"] = vals[i] if i < len(vals) else None
+        for k, v in t.params.items():
+            row[f"param.{k}"] = v
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    for c in df.columns:
+        if c not in ("state", "status", "error"):
+            df[c] = pd.to_numeric(df[c], errors="coerce")
+    return df
+
+
+def pareto_front(df) -> np.ndarray:
+    """Row indices of the ``ok`` trials not dominated in (iae_pos, rms_u), by rms_u."""
+    ok = df[(df["status"] == Status.OK.value)]
+    pts = ok[["iae_pos", "rms_u"]].to_numpy()
+    keep = []
+    for i, (a, b) in enumerate(pts):
+        dom = np.any((pts[:, 0] <= a) & (pts[:, 1] <= b) & ((pts[:, 0] < a) | (pts[:, 1] < b)))
+        if not dom:
+            keep.append(i)
+    idx = ok.index.to_numpy()[keep]
+    return idx[np.argsort(df.loc[idx, "rms_u"].to_numpy())]
+
+
+def best_row(df):
+    """The ``ok`` trial of least ``iae_pos`` (``None`` where no trial is ``ok``)."""
+    ok = df[df["status"] == Status.OK.value]
+    if ok.empty:
+        return None
+    return ok.loc[ok["iae_pos"].idxmin()]
+
+
+def params_of(row) -> dict:
+    return {k[6:]: float(v) for k, v in row.items() if k.startswith("param.") and np.isfinite(v)}
+
+
+def summary(study, plan: TunePlan) -> dict:
+    """``best`` (params, status, IAE, ITAE, iae_pos, peak_u, rms_u) and the ``pareto`` list."""
+    df = trials_frame(study, plan)
+    b = best_row(df)
+    best = None
+    if b is not None:
+        best = {"trial": int(b["number"]), "params": params_of(b), "status": b["status"],
+                "IAE": [float(b[f"IAE_e{i}"]) for i in range(1, 5) if np.isfinite(b[f"IAE_e{i}"])],
+                "ITAE": [float(b[f"ITAE_e{i}"]) for i in range(1, 5)
+                         if np.isfinite(b[f"ITAE_e{i}"])],
+                "iae_pos": float(b["iae_pos"]), "peak_u": float(b["peak_u"]),
+                "rms_u": float(b["rms_u"]), "step": float(b["step"])}
+    front = [{"IAE": float(df.loc[i, "iae_pos"]), "rms_u": float(df.loc[i, "rms_u"]),
+              "peak_u": float(df.loc[i, "peak_u"]), "trial": int(df.loc[i, "number"]),
+              "params": params_of(df.loc[i])} for i in pareto_front(df)]
+    counts = df["status"].value_counts(dropna=False).to_dict()
+    return {"controller": plan.controller, "type": plan.type_name, "trials": int(len(df)),
+            "completed": int((df["state"] == "COMPLETE").sum()), "sampler": plan.sampler,
+            "objective": "iae_pos, rms_u" if plan.pareto else "iae_pos", "seed": plan.seed,
+            "space": [{"name": p.name, "lo": p.lo, "hi": p.hi, "log": p.log}
+                      for p in plan.space().params],
+            "space_note": plan.space().note,
+            "statuses": {str(k): int(v) for k, v in counts.items()},
+            "best": best, "pareto": front,
+            "trial_wall_s": float(np.nansum(df["wall_s"].to_numpy(dtype=float)))}
+
+
+def write_outputs(study, plan: TunePlan, out: Path, figures: bool = True) -> dict:
+    """``trials.parquet``, ``tune.json``, ``best.toml`` and the figures, each replaced whole."""
+    from .outputs import clean_json
+
+    df = trials_frame(study, plan)
+    _replace(out / "trials.parquet", lambda p: df.to_parquet(p, index=False))
+    s = summary(study, plan)
+    _replace(out / "tune.json", lambda p: p.write_text(json.dumps(clean_json(s), indent=2)))
+    if s["best"] is not None:
+        sc = trial_scenario(plan.scenario, plan.controller, plan.type_name, s["best"]["params"])
+        _replace(out / "best.toml", lambda p: p.write_text(sc.to_toml()))
+    if figures:
+        from ..report.tune_figures import history_figure, pareto_figure
+
+        (out / "figures").mkdir(exist_ok=True)
+        _replace(out / "figures" / "history.png", lambda p: history_figure(df, p, plan.controller))
+        _replace(out / "figures" / "pareto.png",
+                 lambda p: pareto_figure({plan.controller: df}, p))
+    return s
+
+
+def _replace(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
