@@ -5,9 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ._console import warn
+from ._console import UserError, warn
 
-__all__ = ["SCENARIO_HELP", "_cores", "_inputs", "_print_notes", "_scenario"]
+__all__ = ["SCENARIO_HELP", "_check_out_file", "_cores", "_inputs", "_print_notes", "_scenario"]
 
 SCENARIO_HELP = "Scenario TOML file; default: the built-in paper scenario."
 
@@ -35,3 +35,24 @@ def _cores() -> int:
     if hasattr(os, "sched_getaffinity"):
         return max(1, len(os.sched_getaffinity(0)))
     return os.cpu_count() or 1
+
+
+def _check_out_file(path: Path, kind: str) -> None:
+    """Refuse a results file armbench could not write, or one it did not write itself."""
+    import json
+
+    if path.is_dir():
+        raise UserError(f"--out {str(path)!r}: is a folder; give a file name")
+    if path.exists():
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            doc = None
+        if not (isinstance(doc, dict) and doc.get("armbench_kind") == kind):
+            raise UserError(f"--out {str(path)!r}: exists and was not written by armbench tune "
+                            f"({kind}); choose another file")
+    parent = path.absolute().parent
+    if not parent.is_dir():
+        raise UserError(f"--out {str(path)!r}: the folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--out {str(path)!r}: the folder {str(parent)!r} is not writable")

@@ -154,27 +154,6 @@ def paper(
     say(f"report: {out_dir / 'report.html'} (and report.md, metrics.json{tables})")
 
 
-def _check_out_file(path: Path, kind: str) -> None:
-    """Refuse a results file armbench could not write, or one it did not write itself."""
-    import json
-
-    if path.is_dir():
-        raise UserError(f"--out {str(path)!r}: is a folder; give a file name")
-    if path.exists():
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            doc = None
-        if not (isinstance(doc, dict) and doc.get("armbench_kind") == kind):
-            raise UserError(f"--out {str(path)!r}: exists and was not written by armbench tune "
-                            f"({kind}); choose another file")
-    parent = path.absolute().parent
-    if not parent.is_dir():
-        raise UserError(f"--out {str(path)!r}: the folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"--out {str(path)!r}: the folder {str(parent)!r} is not writable")
-
-
 from .cli_montecarlo import montecarlo  # noqa: E402
 from .cli_tune import compare, tune  # noqa: E402
 

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ._cli_common import _cores, _inputs, _print_notes, _scenario
+from ._cli_common import _check_out_file, _cores, _inputs, _print_notes, _scenario
 from ._console import UserError, out, progress, say
 
 __all__ = ["compare", "tune"]
@@ -98,7 +98,6 @@ def _sweep(which: str, out_file: Path | None) -> None:
 
     from rich.table import Table
 
-    from .cli import _check_out_file
     from .studies.outputs import clean_json
     from .studies.tuning import best, fuzzy_gain_sweep, mpc_weight_sweep
 

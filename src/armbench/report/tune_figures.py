@@ -47,7 +47,7 @@ def history_figure(df, path: Path, name: str) -> None:
 
 def pareto_figure(frames: dict, path: Path, u_note: str = "") -> None:
     """Every ``ok`` trial of each family in (rms_u, IAE(e1)+IAE(e3)) and its Pareto front."""
-    from ..studies.tune import pareto_front
+    from ..studies.pareto import pareto_front
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.8))

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..config import ScenarioError
 from ..results import Status
+from .pareto import pareto_front
 from .scenario import Scenario
 from .spaces import Space, space_for
 
@@ -299,19 +300,6 @@ def trials_frame(study, plan: TunePlan):
         if c not in ("state", "status", "error"):
             df[c] = pd.to_numeric(df[c], errors="coerce")
     return df
-
-
-def pareto_front(df) -> np.ndarray:
-    """Row indices of the ``ok`` trials not dominated in (iae_pos, rms_u), by rms_u."""
-    ok = df[(df["status"] == Status.OK.value)]
-    pts = ok[["iae_pos", "rms_u"]].to_numpy()
-    keep = []
-    for i, (a, b) in enumerate(pts):
-        dom = np.any((pts[:, 0] <= a) & (pts[:, 1] <= b) & ((pts[:, 0] < a) | (pts[:, 1] < b)))
-        if not dom:
-            keep.append(i)
-    idx = ok.index.to_numpy()[keep]
-    return idx[np.argsort(df.loc[idx, "rms_u"].to_numpy())]
 
 
 def best_row(df):
