@@ -21,7 +21,10 @@ The MPC holds ``d_hat`` over the horizon as its measured disturbance (it never r
 which makes the set-point error vanish in steady state; with ``target = "none"`` it acts on
 ``u`` as in eq. (13), and the law equals MPC with ``disturbance = "measured"`` and ``d_hat``
 in place of ``d`` (it then keeps a smaller offset, ``r`` pulling ``u`` towards zero).
-The recorded signals ``d_hat1``, ``d_hat2`` are the estimates (N*m).  See docs/mpc.md.
+``u_max`` (N*m, default none) saturates the move and, above all, makes the observer predict
+with the saturated torque (anti-windup: the shortfall is not read as a disturbance); an
+arena's ``u_max`` is handed to it.  The recorded signals ``d_hat1``, ``d_hat2`` are the
+estimates (N*m).  See docs/mpc.md.
 """
 
 from __future__ import annotations
@@ -59,6 +62,11 @@ class OffsetFreeMPCSettings:
     observer_gain: tuple[float, ...] = setting((0.5, 0.5), length=2, lo=0.0, hi=1.0,
                                                doc="per sample")
     target: str = setting("rest", choices=TARGETS)
+    u_max: tuple[float, ...] = setting((math.inf, math.inf), length=2, lo=0.0, lo_open=True,
+                                       allow_inf=True, doc="N*m")
+
+    #: What an arena sets (:mod:`armbench.arena`): its sample time and its actuator limit.
+    ARENA_FIELDS = ("sample_time", "u_max")
 
     def check(self, key: str, ctx) -> None:
         if self.control_horizon > self.horizon:
@@ -87,7 +95,7 @@ class OffsetFreeMPC(CompiledController):
     def __init__(self, model: str = _D.model, horizon: int = _D.horizon,
                  control_horizon: int = _D.control_horizon, sample_time: float = _D.sample_time,
                  q=_D.q, r=_D.r, x_op=_D.x_op, observer_gain=_D.observer_gain,
-                 target: str = _D.target, plant: TwoLinkArm | None = None,
+                 target: str = _D.target, u_max=_D.u_max, plant: TwoLinkArm | None = None,
                  name: str = "offset_free_mpc") -> None:
         if not isinstance(model, str) or model not in MODELS:
             raise ValueError(f"offset_free_mpc.model: must be one of {', '.join(MODELS)}, got {model!r}")
@@ -108,6 +116,10 @@ class OffsetFreeMPC(CompiledController):
             raise ValueError(f"offset_free_mpc.q: must be 4 weights >= 0, got {q.tolist()}")
         if r.shape != (2,) or np.any(r <= 0) or not np.all(np.isfinite(r)):
             raise ValueError(f"offset_free_mpc.r: must be 2 weights > 0, got {r.tolist()}")
+        umax = np.broadcast_to(np.asarray(u_max, dtype=float), (2,)).copy()
+        if not np.all(umax > 0):
+            raise ValueError(f"offset_free_mpc.u_max: limits must be > 0 N*m (inf for none), "
+                             f"got {umax.tolist()}")
         if not np.all((gain >= 0) & (gain <= 1)):
             raise ValueError(f"offset_free_mpc.observer_gain: must be in [0, 1] per sample, "
                              f"got {gain.tolist()}")
@@ -118,6 +130,7 @@ class OffsetFreeMPC(CompiledController):
         self.x_op = np.asarray(x_op, dtype=float)
         self.observer_gain = gain
         self.target = target
+        self.u_max = tuple(float(v) for v in umax)
         self.plant = plant if plant is not None else TwoLinkArm()
         self.name = name
         self._law = self._build()
@@ -126,8 +139,9 @@ class OffsetFreeMPC(CompiledController):
         np_ = self.np_
         head = np.concatenate([[_KIND[self.model_name], np_, self.nc, self.sample_time],
                                self.q, self.r, self.plant.packed, self.observer_gain,
-                               [1.0 if self.target == "rest" else 0.0]])
-        assert head.size == HEAD
+                               [1.0 if self.target == "rest" else 0.0], self.u_max])
+        if head.size != HEAD:      # the law reads the matrices from HEAD on
+            raise RuntimeError(f"offset_free_mpc: head of {head.size} values, the law expects {HEAD}")
         # the fixed model (deviation form around x_op, as MPC's "jacobian"); unused by the ltv models
         d = discretize(jacobian(self.plant, self.x_op), self.sample_time)
         cd = self.x_op - d.A @ self.x_op

@@ -5,18 +5,21 @@ truth); this module adds the observer and the input target.  At sample ``k`` wit
 measured state ``x_k``::
 
     d_k  = d_(k-1) + L E_(k-1)^+ (x_k - xhat_k)           (no update at the first sample)
-    u_k  = first move of the MPC with D = [d_k; ...; d_k] and the input target u_s
+    u_k  = first move of the MPC with D = [d_k; ...; d_k] and the input target u_s,
+           saturated at +-u_max
     xhat_(k+1) = A_k x_k + B_k u_k + E_k d_k + c_k          (the one-step prediction)
 
 ``L = diag(observer_gain)``, ``E^+ = (E'E)^-1 E'``, ``A_k, B_k, E_k, c_k`` the model the MPC
 used at that sample (fixed for ``jacobian``, relinearised for ``ltv``/``ltv_rest``).  With
 ``target`` on, the input weight ``r`` acts on ``u - u_s``, ``u_s = -d_k`` (the torque that
 holds the arm at rest against the estimate), which makes the law offset-free at a set point.
+The prediction uses the saturated torque, the one the plant receives: without it a torque
+limit would wind the estimate up (the shortfall read as a disturbance).
 
 Packed parameters of :func:`offset_free_law` (layout ``LAYOUT`` in
 :class:`~armbench.controllers.offset_free.OffsetFreeMPC`)::
 
-    [model, Np, Nc, Ts, q(4), r(2), plant(9), L(2), target,
+    [model, Np, Nc, Ts, q(4), r(2), plant(9), L(2), target, u_max(2),
      Ad(16), Bd(8), Ed(8), cd(4), Kx(8), Kr(8Np), Kd(4Np), kc(2), ku(4)]
 
 State ``z`` (``N_STATES = 17``): ``[started, u_prev(2), d_hat(2), xhat(4), E^+(8)]``.
@@ -29,7 +32,7 @@ from numba import njit
 
 from .mpc_law import DIST_MEASURED, _horizon, chol_solve, hessian_and_gain, ltv_model, prediction
 
-HEAD = 22          # offset of the fixed model's matrices in the packed parameters
+HEAD = 24          # offset of the fixed model's matrices in the packed parameters
 N_STATES = 17
 MODEL_FIXED, MODEL_LTV, MODEL_LTV_REST = 0, 1, 2
 
@@ -71,6 +74,7 @@ def offset_free_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     plant = p[10:19]
     gain = p[19:21]
     target = p[21] > 0.5
+    umax = p[22:24]
     u_prev = z[1:3].copy()
     dh = z[3:5].copy()
     if z[0] > 0.5:                      # observer update from the last prediction
@@ -106,6 +110,11 @@ def offset_free_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     _horizon(t, ts, np_, ref, dist, dh, DIST_MEASURED, R, D)
     us = -dh if target else np.zeros(2)
     un = kx @ x + kr @ R + kd @ D + kc + ku @ us
+    for j in range(2):
+        if un[j] > umax[j]:
+            un[j] = umax[j]
+        elif un[j] < -umax[j]:
+            un[j] = -umax[j]
     xh = Ad @ x + Bd @ un + Ed @ dh + cd
     ep = pseudo_inverse(Ed)
     if not (np.all(np.isfinite(un)) and np.all(np.isfinite(xh)) and np.all(np.isfinite(ep))):
