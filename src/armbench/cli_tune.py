@@ -141,6 +141,8 @@ def compare(
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address.")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the samplers and the draws.", min=0)] = 0,
     figures: Annotated[bool, typer.Option(help="Write the figures.")] = True,
+    families: Annotated[str | None, typer.Option(
+        help="Comma-separated controller names to compare (default: every one).")] = None,
 ) -> None:
     """Tune every controller family of a scenario with the same budget and objective in the
     same arena, then run each tuned design in the paired Monte-Carlo; writes compare.json
@@ -158,7 +160,9 @@ def compare(
 
             doc = run_compare(sc, out_dir, trials=trials, samples=samples,
                               jobs=jobs or _cores(), client=client, seed=seed, figures=figures,
-                              inputs=_inputs(scenario, sc), on_progress=tick)
+                              inputs=_inputs(scenario, sc), on_progress=tick,
+                              families=None if families is None else
+                              [f.strip() for f in families.split(",") if f.strip()])
     finally:
         if client is not None:
             client.close()

@@ -33,7 +33,8 @@ PAPER_NAMES = ("fuzzy", "pid", "mpc")
 
 def builtin_fair() -> Scenario:
     """The built-in fair comparison: the paper's arm, reference and disturbance; every
-    controller sampled at 1 kHz, saturated at 200 N*m, none knowing the disturbance."""
+    controller continuous (the MPCs sampled at 1 ms), saturated at 200 N*m, none knowing
+    the disturbance."""
     return builtin_scenario("fair")
 
 
@@ -146,7 +147,12 @@ def run_compare(sc: Scenario, out: str | Path, *, trials: int = 100, samples: in
     from .outputs import clean_json
 
     say = on_progress or (lambda *a, **k: None)
-    names = [c.name for c in sc.controllers if families is None or c.name in families]
+    have = [c.name for c in sc.controllers]
+    unknown = [f for f in families or () if f not in have]
+    if unknown:
+        raise ScenarioError(f"--families: no controller named {', '.join(map(repr, unknown))} in "
+                            f"the scenario (it has {', '.join(have)})")
+    names = [n for n in have if families is None or n in families]
     if not names:
         raise ScenarioError("--families: none of the scenario's controllers")
     plans = {n: make_plan(sc, n, trials, "tpe", True, seed) for n in names}
