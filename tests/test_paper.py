@@ -43,12 +43,39 @@ def test_every_file_exists(study):
               "scenario.toml", "timeseries_fuzzy.csv"):
         assert (out / f).is_file(), f
     figs = sorted((out / "figures").glob("*.png"))
-    assert len(figs) == 13
+    assert len(figs) == 15          # Figs. 4-15, the surfaces, Figs. 2-3, the transient
     for f in figs:
         img = mpimg.imread(f)
         assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300
         assert f.with_suffix(".svg").read_text().lstrip().startswith("<?xml")
     assert "Table III" in p.stdout and "report" in p.stdout
+
+
+def test_report_headline_and_robustness(study):
+    """The report opens with what was reproduced; Table IV's robustness is the paired
+    Monte-Carlo with its intervals; the transient starts off the reference."""
+    _, out, _ = study
+    md = (out / "report.md").read_text()
+    head = md.split("## What was reproduced and what was not", 1)[1].split("\n## ", 1)[0]
+    assert "Claim \"Fuzzy better than PID\"" in head and "Table III magnitudes, pid" in head
+    assert "Robustness, paired Monte-Carlo of 2 perturbed arms" in head
+    assert md.index("What was reproduced") < md.index("## Table III")
+    doc = json.loads((out / "metrics.json").read_text())
+    rb = doc["robustness"]
+    assert rb["n_samples"] == 2 and "status_changes_with_step" in rb
+    for name in ("fuzzy", "pid", "mpc"):
+        r = rb["controllers"][name]
+        assert sum(r["fractions"][k]["k"] for k in ("ok", "not_converged", "diverged")) == 2
+        assert len(rb["samples"][name]["status"]) == 2
+        f = doc["features"][name]
+        assert f["robustness"]["fractions"] == r["fractions"]
+        tr = f["transient"]
+        assert tr["x0"] == [0.5, 0.0, 0.0, 0.0]
+        assert [j["e0"] for j in tr["joints"]] == [0.5, -1.0]   # both positions off
+        assert doc["controllers"][f"{name}_transient"]["status"] in ("ok", "not_converged")
+    assert "## Robustness: paired Monte-Carlo (2 samples)" in md
+    assert "Wilson" in md and "90th percentile" in md
+    assert "A44 is off by a factor of about 100 (printed / computed = 99.9)" in md
 
 
 def test_numbers_agree_across_outputs(study):
@@ -83,9 +110,9 @@ def test_numbers_agree_across_outputs(study):
 def test_report_is_self_contained(study):
     _, out, _ = study
     html = (out / "report.html").read_text()
-    pngs = list((out / "figures").rglob("*.png"))   # the paper's 13 and the comparison's
-    assert len(list((out / "figures").glob("*.png"))) == 13
-    assert html.count("data:image/png;base64,") == len(pngs) > 13
+    pngs = list((out / "figures").rglob("*.png"))   # the paper's 15 and the comparison's
+    assert len(list((out / "figures").glob("*.png"))) == 15
+    assert html.count("data:image/png;base64,") == len(pngs) > 15
     assert not re.search(r'(src|href)="(http|//|figures/)', html)
 
 
@@ -125,3 +152,4 @@ def test_features_have_definitions(study):
     doc = json.loads((out / "metrics.json").read_text())
     f = doc["features"]["pid"]
     assert not f["diverged"] and math.isfinite(f["iae_pos"])
+

@@ -5,12 +5,17 @@ the comparison section (:mod:`.compare`) covers every controller."""
 
 from __future__ import annotations
 
+import math
+
 from .. import __version__
 from ..results import Status
 from ..studies.paper import TORQUE_LIMIT, PaperStudy
+from ..studies.paper_features import TRANSIENT_T, TRANSIENT_X0
 from .compare import comparison_blocks
 from .figures import FIGURES
 from .render import Block, fmt, md_table, render_html, render_markdown
+from .reproduced import reproduced_lines
+from .robustness import robustness_blocks
 from .tables import table3_rows, table3_verdicts, table4_rows
 
 __all__ = ["Block", "build_blocks", "render_html", "render_markdown"]
@@ -25,6 +30,15 @@ def _status_line(name: str, r) -> str:
     last = fmt(ch[-1] if ch else None, 2)
     return (f"{name}: {r.status.value}, step {r.step:g} s (relative change of IAE/ITAE at the "
             f"last halving: {last}, tolerance {r.convergence.rtol:g})")
+
+
+def _mc_words(st: PaperStudy) -> str:
+    mc = st.robustness or {}
+    if not mc.get("n_samples"):
+        return "Monte-Carlo not run"
+    declared = (mc.get("uncertainty") or {}).get("declared")
+    what = "the scenario's [uncertainty]" if declared else "every plant parameter uniform +-20 %"
+    return f"{what}; {mc['n_samples']} paired samples, seed {mc['plan']['seed']}"
 
 
 def _assumptions(st: PaperStudy) -> list[list[str]]:
@@ -63,6 +77,11 @@ def _assumptions(st: PaperStudy) -> list[list[str]]:
          "controllers.mpc.disturbance"],
         ["actuator limit", "not given", f"{TORQUE_LIMIT:g} N*m, only to judge 'implementable'",
          "—"],
+        ["uncertainty (robustness)", "'uncertain' parameters, no distribution",
+         _mc_words(st), "uncertainty"],
+        ["transient (fast tracking, overshoot)", "not given",
+         f"x0 = [{', '.join(f'{v:g}' for v in TRANSIENT_X0)}], no disturbance, "
+         f"{min(TRANSIENT_T, sc.t_final):g} s", "—"],
     ]
     needs = {"fuzzy": "fuzzy", "mpc": "mpc", "pid": "pid"}   # rows about one role's settings
     return [r for r in rows if needs.get(r[0].split()[0].lower(), "") in ("", *st.roles)]
@@ -100,6 +119,9 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures",
                          "two-link arm"))
     B.append(Block("p", f"armbench {__version__} · scenario `{sc.name}` · hash "
                         f"`{sc.hash()}` · T = {sc.t_final:g} s"))
+    B.append(Block("h2", "What was reproduced and what was not"))
+    B.append(Block("list", reproduced_lines(st)))
+    B.append(Block("p", "Status of the main runs:"))
     B.append(Block("list", [_status_line(n, r) for n, r in st.main.items()]))
     B += _roles_blocks(st)
     if roles:
@@ -152,6 +174,7 @@ def _paper_tables(st: PaperStudy) -> list[Block]:
         body.append([row["feature"], row["definition"]] + [row["values"][n] for n in roles] +
                     [f"{row['ours'][n]} / {row['paper'][n]}" for n in roles])
     B.append(Block("table", (head, body)))
+    B += robustness_blocks(st)
     return B
 
 
@@ -190,30 +213,7 @@ def _rest(st: PaperStudy, figure_dir: str, figures: list[str] | None,
         B.append(Block("p", "A run is 'diverged' when a state leaves the bound "
                             f"{sc.integrator.bound:g} or becomes non-finite; 'not_converged' when "
                             "halving the step changes IAE or ITAE by more than the tolerance."))
-    # Forensics
-    if st.forensics:
-        f = st.forensics
-
-        def mat(m, d=4):
-            return "[" + "; ".join(", ".join(fmt(v, d) for v in row) for row in m) + "]"
-        B.append(Block("h2", "Linear-model forensics (eq. 6)"))
-        B.append(Block("list", [
-            f"E as printed: diag({fmt(f['E_printed_diag'][0])}, {fmt(f['E_printed_diag'][1])}); "
-            f"1/m11 and 1/m22 at q2 = pi/2: {fmt(f['inv_m11_m22'][0])}, "
-            f"{fmt(f['inv_m11_m22'][1])}: E is the reciprocal of M's diagonal, not M^-1 "
-            "(it drops the coupling).",
-            f"B as printed (velocity rows): {mat(f['B_printed_velocity_block'])}, determinant "
-            f"{fmt(f['B_velocity_det'])} (indefinite); M^-1 at q2 = pi/2: {mat(f['Minv'])}: "
-            "B equals M^-1 at no q2.",
-            f"A as printed (velocity rows and columns): {mat(f['A_printed_velocity_columns'], 3)}; "
-            f"a one-sided finite difference with perturbation 1e-5 across sign(): "
-            f"{mat(f['A_fd_1e-5_velocity_columns'], 3)}; the exact Jacobian (no Coulomb slope): "
-            f"{mat(f['A_jacobian_velocity_columns'], 3)}. fc/1e-5 = "
-            f"{fmt(f['fc_over_eps'][0], 3)}, {fmt(f['fc_over_eps'][1], 3)}: entries of the "
-            "printed size arise only from differentiating the Coulomb jump; our finite "
-            "difference reproduces their order of magnitude, not their values (the paper's "
-            "perturbation scheme is not given).",
-        ]))
+    B += forensics_blocks(st.forensics)
     # Variants
     if st.variants or st.short or st.undisturbed:
         B.append(Block("h2", "Variants"))
@@ -232,4 +232,52 @@ def _rest(st: PaperStudy, figure_dir: str, figures: list[str] | None,
     B += comparison_blocks(sc, st.main, comparison_figures, h="h3")
     B.append(Block("p", "Rerun: `armbench paper --out DIR`; every number here is in "
                         "`metrics.json`."))
+    return B
+
+
+def _decade(r: float) -> str:
+    """The power of ten nearest to ``r`` (in absolute value), e.g. ``100``."""
+    return f"{10.0 ** round(math.log10(abs(r))):g}" if r and math.isfinite(r) else fmt(r)
+
+
+def _mat(m, d=4) -> str:
+    return "[" + "; ".join(", ".join(fmt(v, d) for v in row) for row in m) + "]"
+
+
+def forensics_blocks(f: dict) -> list[Block]:
+    """Eq. (6) checked: E and B against M, and A computed from the printed B."""
+    if not f:
+        return []
+    B = [Block("h2", "Linear-model forensics (eq. 6)")]
+    lines = [
+        f"E as printed: diag({fmt(f['E_printed_diag'][0])}, {fmt(f['E_printed_diag'][1])}); "
+        f"1/m11 and 1/m22 at q2 = pi/2: {fmt(f['inv_m11_m22'][0])}, "
+        f"{fmt(f['inv_m11_m22'][1])}: E is the reciprocal of M's diagonal, not M^-1 "
+        "(it drops the coupling).",
+        f"B as printed (velocity rows): {_mat(f['B_printed_velocity_block'])}, determinant "
+        f"{fmt(f['B_velocity_det'])} (indefinite); M^-1 at q2 = pi/2: {_mat(f['Minv'])}: "
+        "B equals M^-1 at no q2."]
+    if "A_from_B_velocity_columns" in f:
+        names = [["A22", "A24"], ["A42", "A44"]]
+        ratio, match = f["A_printed_over_from_B"], f["A_from_B_matches"]
+        ok = [names[i][j] for i in range(2) for j in range(2) if match[i][j]]
+        off = [f"{names[i][j]} is off by a factor of about {_decade(ratio[i][j])} (printed / "
+               f"computed = {fmt(ratio[i][j], 3)})"
+               for i in range(2) for j in range(2) if not match[i][j]]
+        eps = f["fd_eps"]
+        lines.append(
+            f"The printed A follows from the printed B: its velocity columns computed as "
+            f"-B diag(fv1 + fc1/{eps:g}, fv2 + fc2/{eps:g}) (fc/{eps:g} = "
+            f"{fmt(f['fc_over_eps'][0], 3)}, {fmt(f['fc_over_eps'][1], 3)}) are "
+            f"{_mat(f['A_from_B_velocity_columns'], 4)}; printed: "
+            f"{_mat(f['A_printed_velocity_columns'], 4)}. "
+            + (f"{', '.join(ok)} match within 1 %" if ok else "no entry matches within 1 %")
+            + (f"; {', '.join(off)}" if off else "")
+            + f". So A is a one-sided finite difference with perturbation {eps:g} across the "
+              "Coulomb sign() terms, taken with the printed B in place of M^-1.")
+    lines.append(
+        f"For comparison, the same finite difference on the plant (true M^-1): "
+        f"{_mat(f['A_fd_1e-5_velocity_columns'], 3)}; the exact Jacobian (no Coulomb slope): "
+        f"{_mat(f['A_jacobian_velocity_columns'], 3)}.")
+    B.append(Block("list", lines))
     return B

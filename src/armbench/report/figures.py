@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from textwrap import fill
 
 import matplotlib
 
@@ -11,8 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..results import Result, Status  # noqa: E402
+from ..studies.paper_features import SETTLE_BAND  # noqa: E402
 
-__all__ = ["FIGURES", "write_figures"]
+__all__ = ["FIGURES", "mark_clipped", "write_figures"]
 
 COLORS = {"fuzzy": "#d62728", "pid": "#1f77b4", "mpc": "#2ca02c"}
 STATE = [("q1", "rad"), ("q1dot", "rad/s"), ("q2", "rad"), ("q2dot", "rad/s")]
@@ -28,6 +30,10 @@ FIGURES = {
     "fig14_u1": "Fig. 14: control torque u1",
     "fig15_u2": "Fig. 15: control torque u2",
     "fig_surfaces": "Fuzzy control surfaces K1(q1, q1dot) and K3(q2, q2dot)",
+    "fig02_03_membership": "Figs. 2-3: membership functions of the fuzzy schedulers' inputs "
+                           "and outputs (shaded: the range the nominal run visits)",
+    "fig_transient": "Transient from an initial state off the reference (no disturbance): "
+                     "position errors e1, e3 behind 'fast tracking' and 'smooth control'",
 }
 
 
@@ -69,12 +75,54 @@ def _two_panel(title: str, ylabel: str, ref: Result):
 
 
 def _finite_ylim(ax, arrays, pad=0.08):
+    """y-limits on the 0.5-99.5 percentiles of the finite values; what they cut off is
+    marked (:func:`mark_clipped`)."""
     parts = [np.ravel(v[np.isfinite(v)]) for v in arrays if np.size(v)]
     vals = np.concatenate(parts) if parts else np.zeros(0)
     if vals.size:
         lo, hi = np.percentile(vals, [0.5, 99.5])
         span = hi - lo or 1.0
         ax.set_ylim(lo - pad * span, hi + pad * span)
+        mark_clipped(ax)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Start and end (exclusive) of each run of True in ``mask``."""
+    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+
+
+def mark_clipped(ax) -> list[str]:
+    """Mark every excursion of a line beyond the axes' y-limits (within its x-limits): a
+    triangle at the edge at the excursion's peak, and a note with the clipped trace's
+    true min and max.  Returns the notes (empty when nothing is clipped)."""
+    lo, hi = ax.get_ylim()
+    x0, x1 = ax.get_xlim()
+    notes = []
+    for line in list(ax.get_lines()):
+        if line.get_gid() == "clip-marker":
+            continue
+        x = np.asarray(line.get_xdata(), dtype=float)
+        y = np.asarray(line.get_ydata(), dtype=float)
+        if x.size != y.size or x.size < 2:
+            continue
+        keep = (x >= x0) & (x <= x1) & np.isfinite(y)
+        x, y = x[keep], y[keep]
+        if not y.size or (y.min() >= lo and y.max() <= hi):
+            continue
+        for mask, edge, mk, pick in ((y > hi, hi, "^", np.argmax), (y < lo, lo, "v", np.argmin)):
+            xs = [x[a + pick(y[a:b])] for a, b in _runs(mask)]
+            if xs:
+                ax.plot(xs, [edge] * len(xs), mk, color=line.get_color(), ms=5, clip_on=False,
+                        gid="clip-marker", zorder=5)
+        label = line.get_label()
+        label = "" if label.startswith("_") else f"{label} "
+        notes.append(f"{label}clipped: min = {y.min():.3g}, max = {y.max():.3g}")
+    if notes:
+        ax.text(0.01, 0.98, "\n".join(notes), transform=ax.transAxes, fontsize=7, va="top",
+                ha="left", bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
+                gid="clip-note")
+    return notes
 
 
 def _series(results: dict[str, Result], key, title, ylabel, ref=None):
@@ -114,10 +162,97 @@ def _surfaces(fuzzy_ctrl):
     return fig
 
 
+def _mf_curves(var, x: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    from ..controllers.fuzzy.membership import MF_CODES, mf_value, packed_params
+
+    out = []
+    for mf in var.mfs:
+        if mf.type not in MF_CODES:        # a Sugeno output function, not a set
+            continue
+        p = np.array(packed_params(mf.type, mf.params), dtype=float)
+        code = MF_CODES[mf.type]
+        out.append((mf.name, np.array([mf_value(code, p, 0, float(v)) for v in x])))
+    return out
+
+
+def _membership(fuzzy_ctrl, run: Result | None):
+    """Every input's and output's membership functions (Figs. 2-3), one panel each."""
+    systems = fuzzy_ctrl.systems
+    ncol = max(len(s.inputs) + len(s.outputs) for s in systems)
+    fig, axes = plt.subplots(len(systems), ncol, figsize=(3.6 * ncol, 2.6 * len(systems)),
+                             squeeze=False)
+    on_error = getattr(fuzzy_ctrl, "schedule_on", "state") == "error"
+    for k, fis in enumerate(systems):
+        for j, var in enumerate(fis.inputs + fis.outputs):
+            ax = axes[k][j]
+            lo, hi = var.range
+            x = np.linspace(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo), 401)
+            for name, y in _mf_curves(var, x):
+                ax.plot(x, y, lw=1.2, label=name)
+            is_input = j < len(fis.inputs)
+            if run is not None and run.status is not Status.DIVERGED:
+                if is_input and len(systems) == 2 and len(fis.inputs) == 2:
+                    v = (run.e if on_error else run.x)[:, 2 * k + j]
+                elif not is_input and var.name in run.signals:
+                    v = run.signals[var.name]
+                else:
+                    v = None
+                if v is not None and np.isfinite(v).all():
+                    ax.axvspan(max(v.min(), lo), min(v.max(), hi), color="0.85", zorder=0)
+                    ax.set_title(f"{var.name}: visited [{v.min():.3g}, {v.max():.3g}]",
+                                 fontsize=9)
+            if not ax.get_title():
+                ax.set_title(var.name, fontsize=9)
+            ax.set_ylim(-0.05, 1.1)
+            ax.set_xlabel(f"{var.name} ({'input' if is_input else 'output'}, {fis.name})",
+                          fontsize=8)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("membership")
+                ax.legend(fontsize=7, loc="center right")
+        for j in range(len(fis.inputs) + len(fis.outputs), ncol):
+            axes[k][j].set_visible(False)
+    fig.suptitle(fill(FIGURES["fig02_03_membership"], 110), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _transient(runs: dict[str, Result]):
+    """The position errors of the transient runs: the whole run, and its first second."""
+    first = next(iter(runs.values()))
+    joints = list(range(0, first.e.shape[1], 2))
+    zoom = min(1.0, float(first.t[-1]))
+    fig, axes = plt.subplots(len(joints), 2, figsize=(11.0, 2.8 * len(joints)), squeeze=False)
+    for row, i in zip(axes, joints, strict=True):
+        e0 = first.e[0, i]
+        for k, ax in enumerate(row):
+            for name, r in runs.items():
+                ax.plot(r.t, r.e[:, i], color=COLORS.get(name), lw=0.9, label=_label(name, r))
+            for s in (1, -1):
+                ax.axhline(s * SETTLE_BAND * abs(e0), color="k", lw=0.6, ls=":")
+            ax.axhline(0, color="k", lw=0.6)
+            ax.grid(alpha=0.3)
+            if k:
+                ax.set_xlim(0, zoom)
+                ax.set_title(f"first {zoom:g} s", fontsize=9)
+            else:
+                ax.set_ylabel(f"e{i + 1} ({STATE[i][1]})")
+                ax.set_title(f"e{i + 1} from e{i + 1}(0) = {e0:.3g}; dotted: "
+                             f"{SETTLE_BAND:.0%} of |e(0)|", fontsize=9)
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(fill(FIGURES["fig_transient"], 110), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
-                  fuzzy_name: str | None = "fuzzy") -> list[Path]:
+                  fuzzy_name: str | None = "fuzzy",
+                  transient: dict[str, Result] | None = None) -> list[Path]:
     """Write every figure as PNG and SVG into ``folder``; returns the PNG paths.
-    ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5)."""
+    ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
+    ``transient``: the runs from off the reference (none: no transient figure)."""
     folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs = {}
@@ -149,6 +284,10 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
             results, lambda r, j=j: r.u[:, j], FIGURES[f"fig{14 + j}_u{j + 1}"], f"u{j + 1} (N*m)")
     if fuzzy_ctrl is not None and len(fuzzy_ctrl.systems) == 2:
         figs["fig_surfaces"] = _surfaces(fuzzy_ctrl)
+    if fuzzy_ctrl is not None:
+        figs["fig02_03_membership"] = _membership(fuzzy_ctrl, fz)
+    if transient:
+        figs["fig_transient"] = _transient(transient)
     paths = []
     for stem, fig in figs.items():
         png = folder / f"{stem}.png"

@@ -5,9 +5,30 @@ from __future__ import annotations
 import math
 
 from ..results import Status
-from ..studies.paper import MAIN, PAPER_TABLE3, PAPER_TABLE4, TORQUE_LIMIT, TRACK_BAND, PaperStudy
+from ..studies.paper import MAIN, PAPER_TABLE3, PAPER_TABLE4, TORQUE_LIMIT, PaperStudy
+from ..studies.paper_features import (
+    FAST_SETTLE,
+    HF_CUTOFF,
+    HF_FREE,
+    RISE_FRACTION,
+    SETTLE_BAND,
+    SMOOTH_OVERSHOOT,
+    TRANSIENT_T,
+)
+from .robustness import robustness_definition, robustness_ranking
 
 __all__ = ["table3_rows", "table3_verdicts", "table4_rows"]
+
+
+def _transient_start(st: PaperStudy) -> str:
+    """Where the transient run starts, in words (its initial errors from the first run)."""
+    for n in st.roles.values():
+        tr = (st.features.get(n) or {}).get("transient")
+        if tr and tr.get("joints"):
+            e0 = ", ".join(f"e{2 * i + 1}(0) = {j['e0']:.3g} rad" for i, j in enumerate(tr["joints"]))
+            return (f"from x0 = [{', '.join(f'{v:g}' for v in tr['x0'])}] ({e0}; no "
+                    f"disturbance, {tr['t_final']:g} s)")
+    return "from an initial state off the reference (not run)"
 
 INDEXES = [("IAE", i) for i in range(4)] + [("ITAE", i) for i in range(4)]
 
@@ -140,6 +161,39 @@ def _rank(values: dict[str, float], labels=("high", "medium", "low")) -> dict[st
     return out
 
 
+def _pct(v) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.1%}"
+
+
+def _sec(v, t_final: float = TRANSIENT_T) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    return f"> {t_final:g} (not settled)" if math.isinf(v) else f"{v:.3g}"
+
+
+def _transient_cells(rec: dict) -> tuple[str, str, str | None, str | None]:
+    """(overshoot text, timing text, smooth label, fast label) of a controller's transient."""
+    tr = rec.get("transient")
+    if tr is None:
+        return "n/a (no transient run)", "n/a (no transient run)", None, None
+    if tr["status"] == "diverged":
+        txt = f"transient diverged at t = {tr['diverged_at']:.3g} s"
+        return txt, txt, "n/a (diverged)", "n/a (diverged)"
+    js = tr["joints"]
+    note = " (not converged)" if tr["status"] == "not_converged" else ""
+    over = ", ".join(_pct(j["overshoot"]) + ("" if math.isnan(j["overshoot_time"]) else
+                                             f" (at t = {j['overshoot_time']:.3g} s)")
+                     for j in js) + note
+    tf = tr["t_final"]
+    timing = (f"rise {', '.join(_sec(j['rise_time'], tf) for j in js)} s; settle "
+              f"{', '.join(_sec(j['settle_time'], tf) for j in js)} s{note}")
+    ok_over = [j["overshoot"] for j in js if math.isfinite(j["overshoot"])]
+    ok_set = [j["settle_time"] for j in js if not math.isnan(j["settle_time"])]
+    smooth = ("yes" if max(ok_over) <= SMOOTH_OVERSHOOT else "no") if ok_over else "n/a"
+    fast = ("yes" if max(ok_set) <= FAST_SETTLE else "no") if ok_set else "n/a"
+    return over, timing, smooth, fast
+
+
 def table4_rows(st: PaperStudy) -> list[dict]:
     """Each feature: its definition, our numbers per controller, our label, the paper's claim."""
     feats = st.features
@@ -157,28 +211,10 @@ def table4_rows(st: PaperStudy) -> list[dict]:
             return ", ".join(fmt.format(a) for a in v)
         return fmt.format(v)
 
-    # robustness
-    score = {}
-    for n in roles:
-        rec = rec_of(n)
-        if rec.get("diverged"):
-            score[n] = None
-            continue
-        parts = [rec.get("disturbance_ratio"), rec.get("perturbed_max_ratio")]
-        parts = [p for p in parts if p is not None and math.isfinite(p)]
-        score[n] = max(parts) if parts else None
-        if rec.get("perturbed_diverged"):
-            score[n] = math.inf
-    lab = _rank(score)
-    rows.append({
-        "feature": "robustness",
-        "definition": "largest of (a) IAE(e1)+IAE(e3) with the disturbance / without it and "
-                      "(b) the worst IAE(e1)+IAE(e3) over perturbed arms (every parameter "
-                      "uniform +-20 %) / nominal; ranked: smallest = high",
-        "values": {n: (f"d-ratio {num(n, 'disturbance_ratio')}, perturbed max ratio "
-                       f"{num(n, 'perturbed_max_ratio')}, diverged "
-                       f"{rec_of(n).get('perturbed_diverged', 'n/a')}") for n in roles},
-        "ours": lab, "paper": PAPER_TABLE4["robustness"]})
+    rb = robustness_ranking(st)
+    rows.append({"feature": "robustness", "definition": robustness_definition(st, short=True),
+                 "values": {n: rb["values"][n] for n in roles},
+                 "ours": rb["labels"], "paper": PAPER_TABLE4["robustness"]})
     acc = {n: rec_of(n).get("iae_pos") for n in roles}
     rows.append({
         "feature": "accuracy",
@@ -188,39 +224,35 @@ def table4_rows(st: PaperStudy) -> list[dict]:
     ch = {}
     for n in roles:
         hf = rec_of(n).get("hf_fraction")
-        ch[n] = "n/a (diverged)" if hf is None else ("free" if max(hf) < 0.01 else "chattering")
+        ch[n] = "n/a (diverged)" if hf is None else (
+            "free" if max(hf) < HF_FREE else "chattering")
     rows.append({
         "feature": "chattering",
-        "definition": "fraction of the power of u (mean removed) above 25 Hz, per joint; "
-                      "free if below 1 %; also the total variation of u per second",
-        "values": {n: f"HF {num(n, 'hf_fraction', '{:.2%}')}; TV/s {num(n, 'tv_u_per_s')}"
-                   for n in roles},
+        "definition": f"share of the power of the torque u above {HF_CUTOFF:g} Hz, per joint "
+                      "(periodogram of the recorded u, Hann window, constant part kept, so "
+                      f"relative to the control's own power); free if below {HF_FREE:.0%} on "
+                      "both joints; also the total variation of u per second divided by its "
+                      "RMS (1/s)",
+        "values": {n: f"HF {num(n, 'hf_fraction', '{:.2%}')}; TV/s/RMS "
+                      f"{num(n, 'tv_per_s_over_rms')} 1/s" for n in roles},
         "ours": ch, "paper": PAPER_TABLE4["chattering"]})
-    sm = {}
-    for n in roles:
-        v = rec_of(n).get("peak_pos_error_calm")
-        sm[n] = "n/a (diverged)" if v is None else ("yes" if v < 0.05 else "no")
+    cells = {n: _transient_cells(rec_of(n)) for n in roles}
+    start = _transient_start(st)
     rows.append({
         "feature": "smooth control",
-        "definition": "peak position error |e1|, |e3| on 0.5 <= t < 5 s (no disturbance, after "
-                      "the start) below 0.05 rad (5 % of the reference amplitude)",
-        "values": {n: f"{num(n, 'peak_pos_error_calm')} rad" for n in roles},
-        "ours": sm, "paper": PAPER_TABLE4["smooth control"]})
-    ft = {}
-    for n in roles:
-        rec = rec_of(n)
-        if rec.get("diverged"):
-            ft[n] = "n/a (diverged)"
-            continue
-        ft[n] = "yes" if (rec["settle_time"] < 1.0 and rec["recovery_time"] < 1.0) else "no"
+        "definition": f"overshoot of the transient {start}: the peak excursion of e1 and e3 past "
+                      "zero (opposite the initial error) over the run, relative to the initial "
+                      f"error |e(0)|; yes if at most {SMOOTH_OVERSHOOT:.0%} on both joints",
+        "values": {n: f"overshoot {cells[n][0]}" for n in roles},
+        "ours": {n: cells[n][2] or "n/a" for n in roles}, "paper": PAPER_TABLE4["smooth control"]})
     rows.append({
         "feature": "fast tracking",
-        "definition": f"time for |e1| and |e3| to enter and stay within {TRACK_BAND} rad, from "
-                      "t = 0 (until 5 s) and after the disturbance ends (from 10 s); yes if both "
-                      "under 1 s",
-        "values": {n: f"settle {num(n, 'settle_time')} s, recover {num(n, 'recovery_time')} s"
-                   for n in roles},
-        "ours": ft, "paper": PAPER_TABLE4["fast tracking"]})
+        "definition": f"the same transient {start}: rise time (until |e| first falls to "
+                      f"{RISE_FRACTION:.0%} of |e(0)|) and settling time (|e| within "
+                      f"{SETTLE_BAND:.0%} of |e(0)| from then on) of e1 and e3; yes if both "
+                      f"settle within {FAST_SETTLE:g} s",
+        "values": {n: cells[n][1] for n in roles},
+        "ours": {n: cells[n][3] or "n/a" for n in roles}, "paper": PAPER_TABLE4["fast tracking"]})
     rows.append({
         "feature": "feedback",
         "definition": "the signals each controller reads",

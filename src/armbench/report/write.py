@@ -28,6 +28,8 @@ def metrics_document(st: PaperStudy) -> dict:
         ctrls[f"{n}_no_disturbance"] = result_record(r)
     for n, r in st.simulink.items():
         ctrls[f"{n}_ode4_0.01"] = result_record(r)
+    for n, r in st.transient.items():
+        ctrls[f"{n}_transient"] = result_record(r)
     doc = {
         "armbench_version": __version__,
         "scenario": st.scenario.name,
@@ -103,7 +105,8 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             for c in st.scenario.controllers:
                 if c.name == fz_name:
                     fz = c.build()
-            written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name)]
+            written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
+                                                     transient=st.transient)]
             compared = write_comparison_figures(stage, st.main, "figures/comparison")
         blocks = build_blocks(st, figures=written, comparison_figures=compared)
         (stage / "report.md").write_text(render_markdown(blocks))

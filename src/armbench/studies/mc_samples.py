@@ -1,6 +1,13 @@
 """One chunk of a Monte-Carlo study: the samples' perturbed plants, disturbances and
 initial states, and every controller's runs on them, as a table of rows.
 
+Every sample runs at the controller's step and at its check step.  It is ``diverged``
+only when it diverged at both; a sample that diverged at one step only is
+``not_converged`` (numerically unresolved: ``step_change`` is ``inf``, ``diverged_main``
+/ ``diverged_check`` say which run diverged, and the metrics are those of the run that
+stayed bounded); bounded at both, it is ``ok`` when IAE/ITAE changed by at most
+``rtol`` (:func:`~armbench.studies.mc_stats.classify`).
+
 :func:`run_chunk` is a pure function of its arguments: it runs in-process or on a Dask
 worker alike.
 """
@@ -15,6 +22,7 @@ from ..integrators import RK4
 from ..signals import Signal
 from ..signals import program as P
 from ..simulate import simulate_batch
+from .mc_stats import classify
 from .scenario import Scenario, ScenarioError
 from .uncertainty import draw_arm
 
@@ -92,22 +100,20 @@ def run_chunk(scenario: dict, seed: int, lo: int, hi: int, steps: dict[str, floa
         fine = a if steps[c.name] <= check_steps[c.name] else b
         change = np.max(np.abs(a - b) / np.maximum(np.abs(fine), atol / rtol), axis=1)
         for k in range(hi - lo):
-            if br.status[k].value == "diverged":
-                status, ch = "diverged", math.nan
-            elif bc.status[k].value == "diverged":
-                status, ch = "not_converged", math.inf
-            else:
-                ch = float(change[k])
-                status = "ok" if ch <= rtol else "not_converged"
+            dm, dc = br.status[k].value == "diverged", bc.status[k].value == "diverged"
+            ch = math.nan if dm and dc else (math.inf if dm or dc else float(change[k]))
+            status = classify(dm, dc, ch, rtol)
+            src = bc if dm and not dc else br     # the numbers of a run that stayed bounded
             rec = {"sample": lo + k, "controller": c.name, "status": status,
                    "diverged_at": float(br.diverged_at[k]), "step": steps[c.name],
-                   "step_change": ch}
+                   "step_change": ch, "diverged_main": dm, "diverged_check": dc,
+                   "diverged_at_check": float(bc.diverged_at[k])}
             for m in ("IAE", "ITAE", "ISE", "ITSE"):
                 for i in range(nx):
-                    rec[f"{m}_e{i + 1}"] = float(br.metrics[m][k, i])
+                    rec[f"{m}_e{i + 1}"] = float(src.metrics[m][k, i])
             for j in range(nu):
-                rec[f"peak_u{j + 1}"] = float(br.metrics["peak_u"][k, j])
-                rec[f"effort_u{j + 1}"] = float(br.metrics["effort"][k, j])
+                rec[f"peak_u{j + 1}"] = float(src.metrics["peak_u"][k, j])
+                rec[f"effort_u{j + 1}"] = float(src.metrics["effort"][k, j])
             dr = draws[k]
             for p, f in dr.plant_factors.items():
                 if isinstance(f, np.ndarray):       # one factor per link

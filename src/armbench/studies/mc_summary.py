@@ -7,7 +7,9 @@ import math
 
 import numpy as np
 
-__all__ = ["preload", "summarize", "summary_markdown", "write_plots"]
+from .mc_stats import quantile_ci, status_fractions
+
+__all__ = ["preload", "status_lines", "summarize", "summary_markdown", "write_plots"]
 
 METRICS = ["iae_pos"] + [f"IAE_e{i}" for i in range(1, 5)] + [f"ITAE_e{i}" for i in range(1, 5)]
 
@@ -73,6 +75,7 @@ def summarize(df, seed: int = 0) -> dict:
     if "redraws" in df:
         per = df.groupby("sample")["redraws"].first()
         out["redrawn_samples"] = int((per > 0).sum())
+    changes = 0
     for c in ctrls:
         d = df[df["controller"] == c]
         ok = d[d["status"] != "diverged"]
@@ -83,7 +86,19 @@ def summarize(df, seed: int = 0) -> dict:
             fin = ch[np.isfinite(ch)]
             rec["step"] = float(d["step"].iloc[0])
             rec["step_change_max"] = float(np.max(fin)) if fin.size else None
-            rec["check_diverged"] = int(ch.size - fin.size)   # bounded, but not at 2 h
+            rec["check_diverged"] = int(ch.size - fin.size)   # diverged at one step only
+        if "diverged_main" in d:
+            dm = d["diverged_main"].to_numpy(dtype=bool)
+            dc = d["diverged_check"].to_numpy(dtype=bool)
+            rec["status_changes_with_step"] = int((dm != dc).sum())
+            rec["diverged_at_step_only"] = int((dm & ~dc).sum())
+            rec["diverged_at_check_step_only"] = int((~dm & dc).sum())
+            changes += rec["status_changes_with_step"]
+        rec["fractions"] = status_fractions(d["status"])
+        worst = np.where(d["status"].to_numpy() == "diverged", np.inf,
+                         d["iae_pos"].to_numpy(dtype=float))
+        rec["iae_pos_median"] = quantile_ci(worst, 0.5)
+        rec["iae_pos_q90"] = quantile_ci(worst, 0.9)
         names = metric_names(df)
         cis = _boot_cis(ok[names].to_numpy(dtype=float), rng)
         for m, (lo, hi) in zip(names, cis, strict=True):
@@ -96,6 +111,8 @@ def summarize(df, seed: int = 0) -> dict:
                                  "q05": float(np.quantile(x, 0.05)),
                                  "q95": float(np.quantile(x, 0.95)), "max": float(x.max())}
         out["controllers"][c] = rec
+    if "diverged_main" in df:      # samples (of any controller) diverged at one step only
+        out["status_changes_with_step"] = changes
     piv = df.pivot(index="sample", columns="controller", values="iae_pos")
     stat = df.pivot(index="sample", columns="controller", values="status")
     for a, b in itertools.combinations(ctrls, 2):
@@ -133,7 +150,36 @@ def summarize(df, seed: int = 0) -> dict:
 
 def _check_div(r: dict) -> str:
     n = r.get("check_diverged", 0)
+    if "diverged_at_step_only" in r and n:
+        return (f", {n} of them because they diverged at one of the two steps only: "
+                f"{r['diverged_at_step_only']} at the step, "
+                f"{r['diverged_at_check_step_only']} at the check step")
     return f", {n} of them because the run at the check step diverged" if n else ""
+
+
+def _ci(v: dict) -> str:
+    return f"{v['value']:.4g} [{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}]"
+
+
+def status_lines(s: dict) -> list[str]:
+    """The status fractions with Wilson intervals and the median and 90th percentile of
+    ``iae_pos`` (diverged samples as +inf) with order-statistic intervals, as a table."""
+    out = [f"Status of each sample (diverged: at the step and at the check step; diverged at "
+           f"one step only counts as not converged: {s.get('status_changes_with_step', 0)} "
+           "sample runs changed status with the step) and the median and 90th percentile of "
+           f"{s.get('iae_pos', 'iae_pos')} over every sample, a diverged one counting as +inf "
+           "(95 % intervals: Wilson for fractions, order statistics for percentiles).", "",
+           "| controller | ok | not converged | diverged | diverged at one step only | "
+           "median [95 % CI] | 90th percentile [95 % CI] |", "|---|---|---|---|---|---|---|"]
+    for c, r in s["controllers"].items():
+        f = r.get("fractions")
+        if not f:
+            continue
+        cells = [f"{f[k]['fraction']:.1%} [{f[k]['wilson95'][0]:.1%}, {f[k]['wilson95'][1]:.1%}]"
+                 for k in ("ok", "not_converged", "diverged")]
+        out.append(f"| {c} | {' | '.join(cells)} | {r.get('status_changes_with_step', '—')} | "
+                   f"{_ci(r['iae_pos_median'])} | {_ci(r['iae_pos_q90'])} |")
+    return out + [""]
 
 
 def _numerics_lines(s: dict) -> list[str]:
@@ -176,6 +222,7 @@ def summary_markdown(s: dict) -> str:
              f"Samples redrawn because the draw was not a physical arm (inertia matrix not "
              f"positive definite): {s.get('redrawn_samples', 0)}.", ""]
     lines += _numerics_lines(s)
+    lines += status_lines(s)
     lines += [
              "## Per controller (non-diverged samples)", "",
              "| controller | diverged | metric | mean | 95 % CI | median | q05 | q95 |",

@@ -14,7 +14,11 @@ the nominal arm converged under the scenario's step halving (where the nominal r
 does not converge, the coarsest step at which it stayed bounded), or ``step`` if
 given.  Every sample is checked as the nominal run was: it is run again at ``2 h``
 and reported ``not_converged`` when IAE or ITAE changed by more than ``rtol``
-(``step_change`` holds the change), ``diverged`` when it left the bound.
+(``step_change`` holds the change), ``diverged`` when it left the bound at both steps.
+A sample that diverged at one of the two steps only is ``not_converged``: whether it
+diverges is not resolved by the step (the summary counts them,
+``status_changes_with_step``).  The plan records this rule (``divergence_rule``), so
+chunks classified under another rule are recomputed.
 
 Fuzzy controllers run with tabulated inference by default (``fuzzy_inference =
 "table"``, :mod:`armbench.controllers.fuzzy.table`), about 25 times faster than the
@@ -62,13 +66,16 @@ class MonteCarloPlan:
     fuzzy_inference: str = "table"
     table_check: dict | None = None
     notes: tuple[str, ...] = ()
+    #: diverged only when the sample diverged at the step and at the check step
+    divergence_rule: str = "both_steps"
 
     def to_dict(self) -> dict:
         return {"armbench_version": __version__, "scenario_hash": self.scenario_hash,
                 "samples": self.samples, "seed": self.seed, "chunk_size": self.chunk_size,
                 "steps": self.steps, "check_steps": self.check_steps, "rtol": self.rtol,
                 "atol": self.atol, "fuzzy_inference": self.fuzzy_inference,
-                "table_check": self.table_check, "notes": list(self.notes)}
+                "table_check": self.table_check, "notes": list(self.notes),
+                "divergence_rule": self.divergence_rule}
 
     @property
     def n_chunks(self) -> int:

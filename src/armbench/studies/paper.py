@@ -17,11 +17,11 @@ import numpy as np
 from ..controllers.mpc import MPC
 from ..integrators import RK4
 from ..plants.linearize import jacobian, paper_model
-from ..results import Result, Status
+from ..results import Result
 from ..signals import zero
-from ..simulate import simulate, simulate_batch
+from ..simulate import simulate
+from .paper_features import TRANSIENT_T, TRANSIENT_X0, features
 from .scenario import Scenario, builtin_scenario
-from .uncertainty import draw_arm
 
 __all__ = ["PAPER_TABLE3", "PaperStudy", "paper_roles", "run_paper_study"]
 
@@ -45,9 +45,10 @@ PAPER_TABLE4 = {
 MAIN = ("fuzzy", "pid", "mpc")
 #: Assumed actuator limit for "implementable" (N*m): twice the disturbance amplitude.
 TORQUE_LIMIT = 200.0
-TRACK_BAND = 0.05     # rad, for fast tracking and recovery
-UNCERTAINTY = {p: {"dist": "uniform", "rel": 0.2}
-               for p in ("p1", "p2", "p3", "p4", "fv", "fc")}
+#: Paired Monte-Carlo samples of the robustness feature (``run_paper_study``'s default).
+ROBUSTNESS_SAMPLES = 200
+#: Finite-difference perturbation the paper's eq. (6) A matrix is explained by.
+FD_EPS = 1e-5
 
 
 def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
@@ -100,7 +101,10 @@ class PaperStudy:
     short: dict[str, Result] = field(default_factory=dict)        # T = 10 s
     undisturbed: dict[str, Result] = field(default_factory=dict)
     simulink: dict[str, Result] = field(default_factory=dict)
-    robustness: dict[str, dict] = field(default_factory=dict)
+    #: from TRANSIENT_X0 (off the reference), no disturbance, TRANSIENT_T s
+    transient: dict[str, Result] = field(default_factory=dict)
+    #: the paired Monte-Carlo summary (:func:`~armbench.studies.paper_mc.paper_montecarlo`)
+    robustness: dict = field(default_factory=dict)
     forensics: dict = field(default_factory=dict)
     features: dict = field(default_factory=dict)
     roles: dict[str, str] | None = None
@@ -125,20 +129,21 @@ def _ctrl(sc: Scenario, name: str):
     raise KeyError(name)
 
 
-def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None):
+def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None, x0=None):
     return simulate(sc.plant.build(), ctrl, sc.reference.build(),
                     sc.disturbance.build() if disturbance is None else disturbance,
-                    sc.t_final if t_final is None else t_final, x0=sc.x0,
+                    sc.t_final if t_final is None else t_final,
+                    x0=sc.x0 if x0 is None else x0,
                     integrator=integrator if integrator is not None else sc.integrator.build(),
                     record_dt=sc.integrator.record_dt)
 
 
-def _fixed(sc: Scenario, r: Result) -> RK4:
-    """RK4 at the step a main run converged at (the initial step if it did not converge),
-    with the halving check."""
-    ig = sc.integrator
-    step = r.step if r.status is Status.OK else ig.initial_step
-    return RK4(step, True, ig.rtol, ig.atol, ig.bound)
+def friction_explained_A(B_velocity, fv, fc, eps: float = FD_EPS) -> np.ndarray:
+    """The velocity columns of A that a one-sided finite difference of step ``eps``
+    across the Coulomb ``sign()`` terms gives with ``B`` in place of ``M^-1``:
+    ``-B diag(fv + fc / eps)`` (``B_velocity``: the velocity rows of B, 2 x 2)."""
+    f = np.asarray(fv, dtype=float) + np.asarray(fc, dtype=float) / eps
+    return -np.asarray(B_velocity, dtype=float) * f[None, :]
 
 
 def _linear_forensics(sc: Scenario) -> dict:
@@ -157,6 +162,10 @@ def _linear_forensics(sc: Scenario) -> dict:
             A[:, j] = (arm.dynamics(x0 + dx) - arm.dynamics(x0)) / eps
         fd[eps] = A
     jac = jacobian(arm, x0)
+    p = sc.plant.params
+    a_printed = pm.A[np.ix_([1, 3], [1, 3])]
+    a_from_b = friction_explained_A(pm.B[[1, 3]], [p.fv1, p.fv2], [p.fc1, p.fc2])
+    ratio = a_printed / a_from_b
     return {
         "E_printed_diag": [float(pm.E[1, 0]), float(pm.E[3, 1])],
         "inv_m11_m22": [float(1 / M[0, 0]), float(1 / M[1, 1])],
@@ -166,83 +175,12 @@ def _linear_forensics(sc: Scenario) -> dict:
         "A_printed_velocity_columns": pm.A[np.ix_([1, 3], [1, 3])].tolist(),
         "A_fd_1e-5_velocity_columns": fd[1e-5][np.ix_([1, 3], [1, 3])].tolist(),
         "A_jacobian_velocity_columns": jac.A[np.ix_([1, 3], [1, 3])].tolist(),
-        "fc_over_eps": [sc.plant.params.fc1 / 1e-5, sc.plant.params.fc2 / 1e-5],
+        "fc_over_eps": [p.fc1 / FD_EPS, p.fc2 / FD_EPS],
+        "fd_eps": FD_EPS,
+        "A_from_B_velocity_columns": a_from_b.tolist(),
+        "A_printed_over_from_B": ratio.tolist(),
+        "A_from_B_matches": (np.abs(ratio - 1.0) <= 0.01).tolist(),
     }
-
-
-def _robustness(sc: Scenario, names, n: int, seed: int, step: float) -> dict:
-    """Paired perturbed arms (each parameter uniform +-20 %): IAE sums per controller."""
-    base = sc.plant.settings
-    packed = []
-    for i in range(n):
-        params, _, _ = draw_arm(UNCERTAINTY, seed, i, base)
-        packed.append(sc.plant.packed(params))
-    packed = np.array(packed)
-    out = {}
-    for name in names:
-        br = simulate_batch(packed, _ctrl(sc, name), sc.reference.build(), sc.disturbance.build(),
-                            sc.t_final, x0=sc.x0, integrator=RK4(step, check=False),
-                            record_dt=0.05)
-        iae = br.metrics["IAE"][:, [0, 2]].sum(axis=1)
-        out[name] = {"iae_pos": iae.tolist(),
-                     "diverged": int(sum(s is Status.DIVERGED for s in br.status)),
-                     "n": n, "step": step}
-    return out
-
-
-def _spectrum_fraction(t, u, f_cut: float) -> float:
-    """Fraction of the (mean-removed) power of u above f_cut Hz."""
-    u = np.asarray(u) - np.mean(u)
-    if not np.all(np.isfinite(u)) or np.allclose(u, 0):
-        return math.nan
-    dt = t[1] - t[0]
-    P = np.abs(np.fft.rfft(u)) ** 2
-    f = np.fft.rfftfreq(u.size, dt)
-    return float(P[f > f_cut].sum() / P.sum())
-
-
-def _features(st: PaperStudy) -> dict:
-    """Table IV, measured; each definition is stated in the report."""
-    feats: dict[str, dict] = {}
-    for name in st.roles.values():
-        r = st.main[name]
-        if r.status is Status.DIVERGED:
-            feats[name] = {"diverged": True, "diverged_at": r.diverged_at}
-            continue
-        t, e, u = r.t, r.e, r.u
-        m = r.metrics
-        rec: dict = {"diverged": False}
-        rec["iae_pos"] = m["IAE"][0] + m["IAE"][2]
-        rec["itae_pos"] = m["ITAE"][0] + m["ITAE"][2]
-        und = st.undisturbed.get(name)
-        if und is not None and und.metrics is not None:
-            rec["iae_pos_undisturbed"] = und.metrics["IAE"][0] + und.metrics["IAE"][2]
-            rec["disturbance_ratio"] = rec["iae_pos"] / max(rec["iae_pos_undisturbed"], 1e-12)
-        rb = st.robustness.get(name)
-        if rb:
-            arr = np.array(rb["iae_pos"], dtype=float)
-            rec["perturbed_median_ratio"] = float(np.nanmedian(arr) / rec["iae_pos"])
-            rec["perturbed_max_ratio"] = float(np.nanmax(arr) / rec["iae_pos"])
-            rec["perturbed_diverged"] = rb["diverged"]
-        rec["tv_u_per_s"] = [v / (t[-1] - t[0]) for v in m["tv_u"]]
-        rec["hf_fraction"] = [_spectrum_fraction(t, u[:, j], 25.0) for j in range(2)]
-        calm = (t >= 0.5) & (t < 5.0)
-        rec["peak_pos_error_calm"] = float(np.max(np.abs(e[calm][:, [0, 2]])))
-        def settle(mask, t0, t=t, e=e):
-            tt, ee = t[mask], np.max(np.abs(e[mask][:, [0, 2]]), axis=1)
-            if tt.size == 0:
-                return math.nan
-            out = ee > TRACK_BAND
-            if not out.any():
-                return 0.0
-            last = np.flatnonzero(out)[-1]
-            return math.inf if last == tt.size - 1 else float(tt[last + 1] - t0)
-        rec["settle_time"] = settle(t < 5.0, 0.0)
-        rec["recovery_time"] = settle(t >= 10.0, 10.0)
-        rec["peak_u"] = m["peak_u"]
-        rec["rms_u"] = [math.sqrt(v / (t[-1] - t[0])) for v in m["effort"]]
-        feats[name] = rec
-    return feats
 
 
 def _job(scenario: dict, kind: str, name: str, opts: dict):
@@ -252,12 +190,12 @@ def _job(scenario: dict, kind: str, name: str, opts: dict):
         ctrl = MPC(name=name, plant=sc.plant.build(), **opts["mpc"])
     else:
         ctrl = _ctrl(sc, name)
-    integ = None if opts.get("step") is None else RK4(opts["step"], True, sc.integrator.rtol,
-                                                      sc.integrator.atol, sc.integrator.bound)
+    integ = None        # every run but the paper's numerics: the main runs' integrator
     if kind == "simulink":
         integ = RK4(0.01, True, sc.integrator.rtol, sc.integrator.atol, sc.integrator.bound)
     return _sim(sc, ctrl, t_final=opts.get("t_final"),
-                disturbance=zero() if kind == "undisturbed" else None, integrator=integ)
+                disturbance=zero() if kind in ("undisturbed", "transient") else None,
+                integrator=integ, x0=opts.get("x0"))
 
 
 def _run_jobs(jobs, sc: Scenario, workers: int, tick):
@@ -281,12 +219,15 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick):
     return out
 
 
-def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = 8, seed: int = 0,
-                    variants: bool = True, workers: int | None = None,
+def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
+                    seed: int = 0, variants: bool = True, workers: int | None = None,
                     on_step: Callable[[str], None] | None = None) -> PaperStudy:
     """Run the whole study (see the module docstring); ``on_step`` reports progress.
 
-    Independent runs go to ``workers`` processes (default: the machine's cores, at most 4).
+    Independent runs go to ``workers`` processes (default: the machine's cores, at most 4);
+    the ``robustness_samples`` paired Monte-Carlo samples (0: none) to as many threads.
+    Every run but the paper's numerics (ode4 at 0.01 s) uses the scenario's integrator,
+    with its full step-halving check.
     """
     import os
 
@@ -297,37 +238,42 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = 8, 
     main = _run_jobs([(n, "main", n, {}) for n in names], sc, workers, tick)
     main = {n: main[n] for n in names}
     st = PaperStudy(sc, main)
+    jobs = []
+    if len(sc.x0) == len(TRANSIENT_X0):      # the transient behind fast tracking, overshoot
+        for n in st.roles.values():
+            jobs.append((("transient", n), "transient", n,
+                         {"t_final": min(TRANSIENT_T, sc.t_final), "x0": list(TRANSIENT_X0)}))
     if variants:
-        jobs = []
         mpc_name = st.roles.get("mpc")
         if mpc_name is not None:
             base = _ctrl(sc, mpc_name)
             mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
                           q=tuple(base.q), r=tuple(base.r))
-            step = _fixed(sc, main[mpc_name]).step
             for vname, kw in (("mpc_paper_model", dict(model="paper")),
                               ("mpc_preview", dict(model="jacobian", disturbance="preview")),
                               ("mpc_ltv_rest", dict(model="ltv_rest")),
                               ("mpc_ltv_rest_preview", dict(model="ltv_rest",
                                                             disturbance="preview"))):
-                jobs.append((("variant", vname), "mpc_variant", vname,
-                             {"mpc": {**mpc_kw, **kw}, "step": step}))
+                jobs.append((("variant", vname), "mpc_variant", vname, {"mpc": {**mpc_kw, **kw}}))
         t_short = 10.0 if sc.t_final > 10.0 else None
         for n in names:
-            step = _fixed(sc, main[n]).step      # variants at the main run's step, checked
             if t_short is not None:
-                jobs.append((("short", n), "short", n, {"t_final": t_short, "step": step}))
-            jobs.append((("undisturbed", n), "undisturbed", n, {"step": step}))
+                jobs.append((("short", n), "short", n, {"t_final": t_short}))
+            jobs.append((("undisturbed", n), "undisturbed", n, {}))
             jobs.append((("simulink", n), "simulink", n, {}))
-        res = _run_jobs(jobs, sc, workers, lambda k: tick(f"{k[1]} ({k[0]})"))
-        for (group, n), r in sorted(res.items(), key=lambda kv: [j[0] for j in jobs].index(kv[0])):
-            {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
-             "simulink": st.simulink}[group][n] = r
-        if robustness_samples > 0:
-            steps = [r.step for r in main.values() if r.status is Status.OK]
-            step = min(steps) if steps else 1e-3
-            tick(f"robustness ({robustness_samples} perturbed arms)")
-            st.robustness = _robustness(sc, names, robustness_samples, seed, max(step, 2.5e-4))
+    # the transient runs are not among the steps the command line counts
+    res = _run_jobs(jobs, sc, workers,
+                    lambda k: None if k[0] == "transient" else tick(f"{k[1]} ({k[0]})"))
+    groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
+              "simulink": st.simulink, "transient": st.transient}
+    for key, *_ in jobs:
+        groups[key[0]][key[1]] = res[key]
+    if variants:
+        if robustness_samples > 0 and sc.controllers:
+            from .paper_mc import paper_montecarlo
+
+            st.robustness = paper_montecarlo(sc, robustness_samples, seed, threads=workers)
+            tick(f"robustness ({robustness_samples} paired Monte-Carlo samples)")
         st.forensics = _linear_forensics(sc)
-    st.features = _features(st)
+    st.features = features(st)
     return st
