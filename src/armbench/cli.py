@@ -87,13 +87,40 @@ def run(
     say(f"report: {out_dir / 'report.html'} (and report.md{', figures/' if figures else ''})")
 
 
+#: The families of the fair comparison inside ``armbench paper``: the paper's three and
+#: the fixed-gain ablation (``armbench compare`` runs every family of the scenario).
+PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
+
+
+def _paper_compare(trials: int, seed: int, prog, task):
+    """The fair comparison on the paper's families, in a temporary folder."""
+    import tempfile
+
+    from ._cli_common import _cores
+    from .studies.fair import builtin_fair, run_compare
+
+    tmp = Path(tempfile.mkdtemp(prefix="armbench-compare-"))
+
+    def tick(msg, done=None, total=None):
+        prog.update(task, description=f"fair comparison: {msg}"
+                    + (f" ({done}/{total})" if total else ""))
+
+    doc = run_compare(builtin_fair(), tmp / "compare", trials=trials, samples=0, jobs=_cores(),
+                      seed=seed, figures=True, families=list(PAPER_FAMILIES), on_progress=tick)
+    return doc, tmp / "compare"
+
+
 @app.command()
 def paper(
     out_dir: Annotated[Path, typer.Option("--out", help=_OUT_HELP)] = Path("results/paper"),
     scenario: Annotated[Path | None, typer.Option(
         "--scenario", help="A scenario file to use instead of the built-in paper scenario.")] = None,
     robustness_samples: Annotated[int, typer.Option(
-        help="Perturbed arms for the robustness feature (0 to skip).", min=0, max=10000)] = 8,
+        help="Paired Monte-Carlo samples behind Table IV's robustness (0 to skip).", min=0,
+        max=10000)] = 200,
+    compare_trials: Annotated[int, typer.Option(
+        help="Trials per family of the fair comparison of the paper's controllers (the "
+             "built-in fair scenario; 0 to skip).", min=0, max=10000)] = 20,
     seed: Annotated[int, typer.Option(help="Seed of the perturbed arms (an integer >= 0).",
                                       min=0)] = 0,
     figures: Annotated[bool, typer.Option(help="Write the figures.")] = True,
@@ -126,8 +153,15 @@ def paper(
 
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                  on_step=tick)
+            fair = _paper_compare(compare_trials, seed, prog, task) if compare_trials else None
             prog.update(task, description="writing figures and report")
-            write_paper_outputs(st, out_dir, figures=figures)
+            try:
+                write_paper_outputs(st, out_dir, figures=figures, compare=fair)
+            finally:
+                if fair is not None:       # the temporary folder _paper_compare made
+                    import shutil
+
+                    shutil.rmtree(fair[1].parent, ignore_errors=True)
     if st.roles:
         table = Table(title="Table III: ours (paper)")
         table.add_column("index")

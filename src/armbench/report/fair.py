@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .render import Block, fmt, render_html, render_markdown
 
-__all__ = ["fair_blocks", "write_report", "wilson"]
+__all__ = ["fair_blocks", "paper_section", "write_report", "wilson"]
 
 
 def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -128,3 +128,32 @@ def write_report(folder: Path, sc, doc: dict, frames: dict, *, figures: bool = T
     (folder / "report.md").write_text(render_markdown(blocks))
     (folder / "report.html").write_text(render_html(blocks, folder,
                                                     title=f"armbench compare: {doc['scenario']}"))
+
+
+def paper_section(doc: dict, link: str = "compare/report.html") -> list[Block]:
+    """The paper report's part on the fair comparison: its budget, the best designs and the
+    paper's claims at equal effort (the whole report at ``link``)."""
+    bud = doc["budget"]
+    b = [Block("h2", "The paper's claims at equal effort (a fair comparison)"),
+         Block("p", f"The paper's gains and weights were picked by hand.  Here each family was "
+                    f"tuned with the same budget — {bud['trials_per_family']} trials of "
+                    f"{bud['sampler']} per family — in one arena: {_arena_text(doc['arena'])}; "
+                    "the fixed-gain P is the ablation that shows what the fuzzy scheduling adds. "
+                    f"The full comparison, with its Pareto fronts: `{link}`"
+                    + ("" if bud["montecarlo_samples"] else
+                       "; its Monte-Carlo of the tuned designs is left to `armbench compare`")
+                    + ".")]
+    claims = doc.get("claims_text") or []
+    if claims:
+        b.append(Block("list", claims))
+    rows = []
+    for n, f in doc["families"].items():
+        be = f["best"]
+        rows.append([n, f["type"], "none ok" if be is None else be["status"],
+                     "—" if be is None else fmt(be["iae_pos"]),
+                     "—" if be is None else fmt(be["rms_u"]),
+                     "—" if be is None else fmt(be["peak_u"])])
+    b.append(Block("table", (["family", "type", "best: status", "IAE(e1)+IAE(e3)", "rms_u (N·m)",
+                              "peak_u (N·m)"], rows)))
+    return b
+

@@ -87,8 +87,10 @@ def _table4_md(st: PaperStudy) -> str:
     return "\n".join(out)
 
 
-def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True) -> Path:
-    """Write everything into ``out``, replacing it as a whole."""
+def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True,
+                        compare: tuple[dict, Path] | None = None) -> Path:
+    """Write everything into ``out``, replacing it as a whole; ``compare``: the fair
+    comparison's document and folder, copied into ``out/compare``."""
     with atomic_folder(out, "paper") as stage:
         write_json(stage / "metrics.json", metrics_document(st))
         if st.roles:        # the paper's tables, for the controllers playing its own
@@ -109,6 +111,16 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
                                                      transient=st.transient)]
             compared = write_comparison_figures(stage, st.main, "figures/comparison")
         blocks = build_blocks(st, figures=written, comparison_figures=compared)
+        if compare is not None:
+            import shutil
+
+            from .fair import paper_section
+
+            doc, folder = compare
+            shutil.copytree(folder, stage / "compare", ignore=shutil.ignore_patterns(
+                "study.db", ".*.lock", "chunks"))
+            at = next((i for i, b in enumerate(blocks) if b.kind == "h2" and i > 3), len(blocks))
+            blocks[at:at] = paper_section(doc)
         (stage / "report.md").write_text(render_markdown(blocks))
         (stage / "report.html").write_text(render_html(blocks, stage))
     return Path(out)

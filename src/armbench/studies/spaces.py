@@ -3,7 +3,8 @@
 A space is a list of :class:`Param` (a name, a range, log or linear) and a function that
 writes a point of the space into the controller's scenario table.  Ranges are wide
 (decades around the physically sensible values) so that no family is tuned in a box
-that flatters another.  The tuner tunes the terms a design uses: a PID whose integral
+that flatters another: gains acting on the same error have the same range (a PID's
+``kp`` and the fuzzy output-gain universes both reach 1e5 N*m/rad).  The tuner tunes the terms a design uses: a PID whose integral
 (or derivative) gains are zero on every joint keeps them zero (a P or PD design stays
 one), so a fixed-gain P controller is a PID with ``ki = kd = 0``.
 
@@ -68,8 +69,8 @@ def _pid(table: dict, nq: int) -> Space:
 
 def _fuzzy(table: dict, nq: int) -> Space:
     ps = (Param("q_half", 0.2, 3.0), Param("qdot_half", 5.0, 500.0),
-          Param("k1_centre", 100.0, 2.0e4), Param("k1_spread", 0.0, 1.8, log=False),
-          Param("k3_centre", 100.0, 2.0e4), Param("k3_spread", 0.0, 1.8, log=False))
+          Param("k1_centre", 1.0, 1.0e5), Param("k1_spread", 0.0, 1.8, log=False),
+          Param("k3_centre", 1.0, 1.0e5), Param("k3_spread", 0.0, 1.8, log=False))
 
     def write(t: dict, v: dict) -> dict:
         t = {k: a for k, a in t.items() if k != "fis"}
