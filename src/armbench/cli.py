@@ -120,7 +120,7 @@ def paper(
         max=10000)] = 200,
     compare_trials: Annotated[int, typer.Option(
         help="Trials per family of the fair comparison of the paper's controllers (the "
-             "built-in fair scenario; 0 to skip).", min=0, max=10000)] = 20,
+             "built-in fair scenario; 0 to skip).", min=0, max=10000)] = 10,
     seed: Annotated[int, typer.Option(help="Seed of the perturbed arms (an integer >= 0).",
                                       min=0)] = 0,
     figures: Annotated[bool, typer.Option(help="Write the figures.")] = True,

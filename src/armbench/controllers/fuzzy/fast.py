@@ -61,16 +61,22 @@ MU_MAX = 256    # membership slots of one system: each input set, its complement
 LEV_MAX = 128   # level slots of one system: each output set, all outputs together, and one more
 ACT_MAX = 32    # sets not zero on one interval between an output's breakpoints
 
-# fast block header (offsets relative to the block's start):
-_F_NOUT, _F_NLEV, _F_NMU, _F_PIVOT, _F_NPIV, _F_PSTART, _F_NALW, _F_ALW, _F_REC, _F_NOT = range(10)
-_F_OUT = 10     # then the offset of each output's block
-# rule records, ``rec`` floats each: [connection (1 AND), weight, one membership slot per
-# input, one level slot per output]; AND rules whose antecedent on the pivot input names a
-# set are grouped by that set (``n_pivot + 1`` starts at _F_PSTART, in records from the
-# first record), every other rule is in the ``n_always`` records at _F_ALW.
-# An output's block: [G, level base, grid y_0..y_(G-1), entry starts s_0..s_(G-1),
-# entries (set, va, vb)...].
-_O_G, _O_LBASE, _O_GRID = 0, 1, 2
+# The fast block, offsets relative to its start.  Header:
+(_F_NOUT, _F_NLEV, _F_NMU, _F_PIV0, _F_NPIV, _F_PSTART, _F_NALW, _F_ALW, _F_REC, _F_NOT,
+ _F_PLIN, _F_MFS) = range(12)
+_F_OUT = 12     # then the offset of each output's block
+# * rule records, ``rec`` floats each: [connection (1 AND), weight, one membership slot per
+#   input, one level slot per output].  AND rules whose antecedent on the pivot input names
+#   a set are grouped by that set (``n_pivot + 1`` starts at _F_PSTART, counted in records
+#   from the record after them); every other rule is one of the ``n_always`` records at
+#   _F_ALW.  Membership slots: each input set (``mu``), its complement (``n_mu + j``), then
+#   1 and 0 (a don't-care under AND and under OR).  Level slots: each output set, then one
+#   that no output reads (no consequent).
+# * where every input set is piecewise linear (_F_PLIN), each set as a trapezoid
+#   ``(a, b, c, d)`` at _F_MFS (a ``trimf`` as ``(a, b, b, c)``, the same values).
+# * an output's block: [G, grid y_0..y_(G-1), entry starts s_0..s_(G-1), entries
+#   (level slot, va, vb)...] for the G - 1 intervals between its breakpoints.
+_O_G, _O_GRID = 0, 1
 
 
 def fast_reason(fis) -> str | None:
@@ -132,6 +138,37 @@ def _intervals(v) -> tuple[list[float], list[list[tuple[int, float, float]]]]:
     return grid, out
 
 
+def _trapezoid(m) -> tuple[float, float, float, float]:
+    p = packed_params(m.type, m.params)
+    return (p[0], p[1], p[1], p[2]) if m.type == "trimf" else p
+
+
+def _intervals(v) -> tuple[list[float], list[list[tuple[int, float, float]]]]:
+    """The breakpoints of output ``v`` inside its universe and, per interval, the sets not
+    zero on it: ``(set index, value at the left end, value at the right end)`` (one-sided)."""
+    lo, hi = v.range
+    shapes = [_trapezoid(m) for m in v.mfs]
+    grid = sorted({lo, hi} | {q for sh in shapes for q in sh if lo < q < hi})
+    out = []
+    for y0, y1 in zip(grid[:-1], grid[1:], strict=True):
+        mid = 0.5 * (y0 + y1)
+        row = []
+        for k, (a, b, c, d) in enumerate(shapes):
+            if mid < a or mid > d:
+                continue
+            if mid < b:
+                va, vb = (y0 - a) / (b - a), (y1 - a) / (b - a)
+            elif mid <= c:
+                va = vb = 1.0
+            else:
+                va, vb = (d - y0) / (d - c), (d - y1) / (d - c)
+            va, vb = min(max(va, 0.0), 1.0), min(max(vb, 0.0), 1.0)
+            if va > 0.0 or vb > 0.0:
+                row.append((k, va, vb))
+        out.append(row)
+    return grid, out
+
+
 def _pivot(fis) -> int:
     """The input whose sets split the AND rules best: the most rules naming one of its
     sets, then the most sets."""
@@ -152,13 +189,13 @@ def build_fast(fis) -> np.ndarray:
     one, zero = 2 * nmu, 2 * nmu + 1
 
     def record(r):
-        dont = one if r.connection == 1 else zero      # don't-care: 1 under AND, 0 under OR
+        dont = one if r.connection == 1 else zero
         ants = [dont if k == 0 else (vstart[i] + k - 1 if k > 0 else nmu + vstart[i] - k - 1)
                 for i, k in enumerate(r.antecedent)]
         levs = [lbase[o] + k - 1 if k > 0 else nlev for o, k in enumerate(r.consequent)]
         return [float(r.connection == 1), float(r.weight)] + [float(v) for v in ants + levs]
 
-    groups = [[] for _ in fis.inputs[piv].mfs]
+    groups: list[list[list[float]]] = [[] for _ in fis.inputs[piv].mfs]
     always = []
     for r in fis.rules:
         if r.connection == 1 and r.antecedent[piv] > 0:
@@ -169,30 +206,34 @@ def build_fast(fis) -> np.ndarray:
     pstart = np.cumsum([0] + [len(g) for g in groups]).astype(float)
     recs = np.array([x for g in groups for rr in g for x in rr] + [x for rr in always for x in rr],
                     dtype=float)
+    plin = all(MF_CODES[m.type] in (0, 1) for v in fis.inputs for m in v.mfs)
+    mfs = np.array([x for v in fis.inputs for m in v.mfs for x in _trapezoid(m)] if plin else [],
+                   dtype=float)
     has_not = any(k < 0 for r in fis.rules for k in r.antecedent)
     head = np.zeros(_F_OUT + nout)
-    head[[_F_NOUT, _F_NLEV, _F_NMU, _F_PIVOT, _F_NPIV, _F_NALW, _F_REC, _F_NOT]] = [
-        nout, nlev, nmu, piv, len(groups), len(always), rec, float(has_not)]
+    head[[_F_NOUT, _F_NLEV, _F_NMU, _F_PIV0, _F_NPIV, _F_NALW, _F_REC, _F_NOT, _F_PLIN]] = [
+        nout, nlev, nmu, vstart[piv], len(groups), len(always), rec, float(has_not), float(plin)]
     off = head.size
     head[_F_PSTART] = off
-    off += pstart.size
-    first_rec = off
-    head[_F_ALW] = first_rec + rec * int(pstart[-1])
-    off += recs.size
-    blocks = [pstart, recs]
+    head[_F_ALW] = off + pstart.size + rec * int(pstart[-1])
+    off += pstart.size + recs.size
+    head[_F_MFS] = off
+    off += mfs.size
+    blocks = [pstart, recs, mfs]
     for o, v in enumerate(fis.outputs):
         grid, rows = _intervals(v)
         g = len(grid)
         starts = np.cumsum([0] + [len(r) for r in rows]).astype(float)
-        ent = np.array([x for r in rows for e in r for x in e], dtype=float)
-        blk = np.concatenate([[float(g), float(lbase[o])], np.array(grid, dtype=float), starts,
-                              ent])
+        ent = np.array([x for r in rows for (k, va, vb) in r for x in (lbase[o] + k, va, vb)],
+                       dtype=float)
+        blk = np.concatenate([[float(g)], np.array(grid, dtype=float), starts, ent])
         head[_F_OUT + o] = float(off)
         blocks.append(blk)
         off += blk.size
     return np.concatenate([head] + blocks)
 
 
+# ------------------------------------------------------------------ compiled evaluation
 @njit(cache=True, error_model="numpy", inline="always")
 def _piece(ya, yb, fa, fb):
     """Area and moment of the line from ``(ya, fa)`` to ``(yb, fb)``."""
@@ -211,6 +252,57 @@ def _one(y0, y1, va, vb, lev):
         a2, m2 = _piece(yc, y1, lev, fb)
         return a1 + a2, m1 + m2
     return _piece(y0, y1, fa, fb)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _max2(ya, yb, f1a, f1b, f2a, f2b):
+    """Area and moment of the larger of two lines on ``[ya, yb]`` (values at the ends)."""
+    da = f1a - f2a
+    db = f1b - f2b
+    if da * db < 0.0:
+        s = da / (da - db)
+        yc = ya + (yb - ya) * s
+        gc = f1a + (f1b - f1a) * s
+        a1, m1 = _piece(ya, yc, max(f1a, f2a), gc)
+        a2, m2 = _piece(yc, yb, gc, max(f1b, f2b))
+        return a1 + a2, m1 + m2
+    return _piece(ya, yb, max(f1a, f2a), max(f1b, f2b))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _two(y0, y1, va1, vb1, l1, va2, vb2, l2):
+    """Area and moment of ``max(min(l1, line1), min(l2, line2))`` on ``[y0, y1]``: split
+    where each line meets its level, then the larger of two lines on each piece."""
+    t1 = (l1 - va1) / (vb1 - va1) if (va1 - l1) * (vb1 - l1) < 0.0 else 1.0
+    t2 = (l2 - va2) / (vb2 - va2) if (va2 - l2) * (vb2 - l2) < 0.0 else 1.0
+    if t2 < t1:
+        t1, t2 = t2, t1
+    w = y1 - y0
+    d1 = vb1 - va1
+    d2 = vb2 - va2
+    f1a = min(l1, va1)
+    f2a = min(l2, va2)
+    area = 0.0
+    mom = 0.0
+    ya = y0
+    if t1 < 1.0:
+        yb = y0 + w * t1
+        f1b = min(l1, va1 + d1 * t1)
+        f2b = min(l2, va2 + d2 * t1)
+        a, m = _max2(ya, yb, f1a, f1b, f2a, f2b)
+        area += a
+        mom += m
+        ya, f1a, f2a = yb, f1b, f2b
+        if t2 < 1.0 and t2 > t1:
+            yb = y0 + w * t2
+            f1b = min(l1, va1 + d1 * t2)
+            f2b = min(l2, va2 + d2 * t2)
+            a, m = _max2(ya, yb, f1a, f1b, f2a, f2b)
+            area += a
+            mom += m
+            ya, f1a, f2a = yb, f1b, f2b
+    a, m = _max2(ya, y1, f1a, min(l1, vb1), f2a, min(l2, vb2))
+    return area + a, mom + m
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -241,8 +333,7 @@ def _envelope(ya, yb, fs, ft, m):
                     best = s
                     nxt = k
         if nxt < 0:
-            a, mo = _piece(ys, yb, gs, ft[cur])
-            return area + a, mom + mo
+            break
         ye = ya + w * best
         ge = fs[cur] + (ft[cur] - fs[cur]) * best
         a, mo = _piece(ys, ye, gs, ge)
@@ -252,12 +343,13 @@ def _envelope(ya, yb, fs, ft, m):
         ys = ye
         cur = nxt
         gs = fs[cur] + (ft[cur] - fs[cur]) * best
-    return area, mom
+    a, mo = _piece(ys, yb, gs, ft[cur])
+    return area + a, mom + mo
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _many(y0, y1, va, vb, lv, m, cut, fs, ft):
-    """Area and moment of ``max_k min(lv[k], line_k)`` on ``[y0, y1]`` (``m >= 2`` sets)."""
+    """Area and moment of ``max_k min(lv[k], line_k)`` on ``[y0, y1]`` (``m >= 3`` sets)."""
     nc = 0
     for k in range(m):
         if (va[k] - lv[k]) * (vb[k] - lv[k]) < 0.0:
@@ -291,6 +383,20 @@ def _many(y0, y1, va, vb, lv, m, cut, fs, ft):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _trap(a, b, c, d, x):
+    """:func:`.membership.pl_value` of a trapmf (a trimf as ``(a, b, b, c)``: the same values)."""
+    if x < a or x > d:
+        return 0.0
+    if x < b:
+        return (x - a) / (b - a)
+    if x <= c:
+        return 1.0
+    if x < d:
+        return (d - x) / (d - c)
+    return 1.0 if c == d else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _memberships(p, fo, go, x, mu):
     """Input memberships (as :func:`.kernel.fis_firing`), their complements (NOT
     antecedents), then 1 and 0 (don't-cares under AND and OR) into ``mu``."""
@@ -298,19 +404,28 @@ def _memberships(p, fo, go, x, mu):
     rng = fo + int(p[fo + H_RANGES])
     vst = fo + int(p[fo + H_VSTART])
     clip = p[fo + H_CLIP] > 0
+    plin = p[go + _F_PLIN] > 0.0
+    mfs = go + int(p[go + _F_MFS])
     mft = fo + int(p[fo + H_MFTYPE])
     mfp = fo + int(p[fo + H_MFPAR])
     for i in range(nin):
         xi = x[i]
         if clip:
             xi = min(max(xi, p[rng + 2 * i]), p[rng + 2 * i + 1])
-        for j in range(int(p[vst + i]), int(p[vst + i + 1])):
-            code = int(p[mft + j])
-            off = mfp + 4 * j
-            if code <= 1:
-                mu[j] = pl_value(code, p[off], p[off + 1], p[off + 2], p[off + 3], xi)
-            else:
-                mu[j] = mf_value(code, p, off, xi)
+        j0 = int(p[vst + i])
+        j1 = int(p[vst + i + 1])
+        if plin:
+            for j in range(j0, j1):
+                q = mfs + 4 * j
+                mu[j] = _trap(p[q], p[q + 1], p[q + 2], p[q + 3], xi)
+        else:
+            for j in range(j0, j1):
+                code = int(p[mft + j])
+                off = mfp + 4 * j
+                if code <= 1:
+                    mu[j] = pl_value(code, p[off], p[off + 1], p[off + 2], p[off + 3], xi)
+                else:
+                    mu[j] = mf_value(code, p, off, xi)
     nmu = int(p[go + _F_NMU])
     if p[go + _F_NOT] > 0.0:
         for j in range(nmu):
@@ -322,7 +437,9 @@ def _memberships(p, fo, go, x, mu):
 @njit(cache=True, error_model="numpy", inline="always")
 def _fire(p, fo, go, mu, lev):
     """Each output set's level: the largest firing strength (weight included) of the rules
-    naming it.  An AND rule whose pivot set is zero fires at zero and is skipped."""
+    naming it.  An AND rule whose pivot set is zero fires at zero and is skipped.  The
+    general kernel's arithmetic: ``1 min m0 min m1 ...`` or ``1 * m0 * m1 ...`` in input
+    order (``min(m0, m1)`` and ``m0 * m1`` with two inputs: the same values)."""
     nin = int(p[fo + H_NIN])
     nout = int(p[fo + H_NOUT])
     andm = int(p[fo + H_AND])
@@ -331,19 +448,32 @@ def _fire(p, fo, go, mu, lev):
         lev[j] = 0.0
     rec = int(p[go + _F_REC])
     ps = go + int(p[go + _F_PSTART])
-    piv0 = int(p[fo + int(p[fo + H_VSTART]) + int(p[go + _F_PIVOT])])
-    first = ps + int(p[go + _F_NPIV]) + 1
-    for jj in range(int(p[go + _F_NPIV])):
-        if mu[piv0 + jj] > 0.0:
-            for q in range(first + rec * int(p[ps + jj]), first + rec * int(p[ps + jj + 1]), rec):
-                acc = 1.0
-                for i in range(nin):
-                    m = mu[int(p[q + 2 + i])]
-                    acc = min(acc, m) if andm == AND_MIN else acc * m
-                a = p[q + 1] * acc
-                for o in range(nout):
-                    c = int(p[q + 2 + nin + o])
+    piv0 = int(p[go + _F_PIV0])
+    npiv = int(p[go + _F_NPIV])
+    first = ps + npiv + 1
+    if nin == 2 and nout == 1:
+        for jj in range(npiv):
+            if mu[piv0 + jj] > 0.0:
+                for q in range(first + rec * int(p[ps + jj]), first + rec * int(p[ps + jj + 1]),
+                               rec):
+                    m0 = mu[int(p[q + 2])]
+                    m1 = mu[int(p[q + 3])]
+                    a = p[q + 1] * (min(m0, m1) if andm == AND_MIN else m0 * m1)
+                    c = int(p[q + 4])
                     lev[c] = max(lev[c], a)
+    else:
+        for jj in range(npiv):
+            if mu[piv0 + jj] > 0.0:
+                for q in range(first + rec * int(p[ps + jj]), first + rec * int(p[ps + jj + 1]),
+                               rec):
+                    acc = 1.0
+                    for i in range(nin):
+                        m = mu[int(p[q + 2 + i])]
+                        acc = min(acc, m) if andm == AND_MIN else acc * m
+                    a = p[q + 1] * acc
+                    for o in range(nout):
+                        c = int(p[q + 2 + nin + o])
+                        lev[c] = max(lev[c], a)
     q0 = go + int(p[go + _F_ALW])
     for q in range(q0, q0 + rec * int(p[go + _F_NALW]), rec):
         is_and = p[q] > 0.5
@@ -365,7 +495,6 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     """Moment and area of output ``o``'s aggregate, interval by interval."""
     ob = go + int(p[go + _F_OUT + o])
     g = int(p[ob + _O_G])
-    lb = int(p[ob + _O_LBASE])
     grid = ob + _O_GRID
     starts = grid + g
     ent = starts + g
@@ -373,9 +502,8 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     mom = 0.0
     for j in range(g - 1):
         m = 0
-        for e in range(int(p[starts + j]), int(p[starts + j + 1])):
-            q = ent + 3 * e
-            lk = lev[lb + int(p[q])]
+        for q in range(ent + 3 * int(p[starts + j]), ent + 3 * int(p[starts + j + 1]), 3):
+            lk = lev[int(p[q])]
             if lk > 0.0:
                 va[m] = p[q + 1]
                 vb[m] = p[q + 2]
@@ -385,6 +513,8 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
             continue
         if m == 1:
             a1, m1 = _one(p[grid + j], p[grid + j + 1], va[0], vb[0], lv[0])
+        elif m == 2:
+            a1, m1 = _two(p[grid + j], p[grid + j + 1], va[0], vb[0], lv[0], va[1], vb[1], lv[1])
         else:
             a1, m1 = _many(p[grid + j], p[grid + j + 1], va, vb, lv, m, cut, fs, ft)
         area += a1
