@@ -149,3 +149,24 @@ def test_compare_writes_every_family_and_no_design_exceeds_the_limit(tmp_path):
     assert (tmp_path / "c" / "figures" / "pareto.png").stat().st_size > 1000
     assert "Tracking at equal effort" in (tmp_path / "c" / "report.md").read_text()
     assert doc["montecarlo"]["n_samples"] == 4
+
+
+@pytest.mark.slow
+def test_trials_run_on_a_dask_cluster(tmp_path):
+    from armbench.studies.montecarlo import start_local_cluster
+
+    sc = _scenario()
+    plan = make_plan(sc, "p", 3, seed=2)
+    cl, client = start_local_cluster(1)           # a worker process on loopback
+    try:
+        study = run_tune(plan, tmp_path, jobs=2, client=client)
+    finally:
+        client.close()
+        cl.close()
+    df = trials_frame(study, plan)
+    assert (df["state"] == "COMPLETE").sum() == 3 and df["iae_pos"].notna().all()
+    # the same trial on the local thread gives the same numbers
+    row = df.iloc[0]
+    again = evaluate(plan.scenario, "p", "pid", {"joint1.kp": row["param.joint1.kp"],
+                                                 "joint2.kp": row["param.joint2.kp"]})
+    assert again["iae_pos"] == row["iae_pos"]
