@@ -33,8 +33,8 @@ def _arena_text(a: dict) -> str:
                      "at the plant's input)")
     if "sample_time" in a:
         ts = a["sample_time"]
-        parts.append("every controller continuous" if ts == 0 else
-                     f"every controller sampled at {fmt(ts)} s")
+        parts.append("every controller continuous (those that must be sampled keep their own "
+                     "sample time)" if ts == 0 else f"every controller sampled at {fmt(ts)} s")
     if "noise" in a:
         parts.append(f"measurement noise σ = {', '.join(fmt(v) for v in a['noise'])}")
     parts.append({"own": "disturbance knowledge as each controller's own setting",

@@ -71,11 +71,12 @@ def equal_effort(summaries: dict[str, dict]) -> dict:
 
 
 def _pair(summaries: dict, a: str, b: str) -> dict | None:
-    """``a`` against ``b`` at the lesser of their best designs' efforts."""
+    """``a`` against ``b`` under one effort budget: the larger of their best designs'
+    efforts (each family's least tracking error using no more effort than that)."""
     sa, sb = summaries.get(a), summaries.get(b)
     if not (sa and sb and sa["best"] and sb["best"]):
         return None
-    lv = min(sa["best"]["rms_u"], sb["best"]["rms_u"])
+    lv = max(sa["best"]["rms_u"], sb["best"]["rms_u"])
     ia, ib = at_effort(sa, lv), at_effort(sb, lv)
     if ia is None or ib is None:
         return {"a": a, "b": b, "rms_u": lv, "iae_a": ia, "iae_b": ib, "holds": None}
