@@ -92,6 +92,23 @@ def run(
 PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
 
 
+def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
+    """Compile the kernels of every run of the paper study first, on every core."""
+    from .studies.montecarlo import _with_inference
+    from .studies.warmup import items_for, warm
+
+    items = items_for(sc)
+    if samples:
+        table = _with_inference(sc, "table")
+        items += items_for(table, [c.name for c in table.controllers if c.type == "fuzzy"],
+                           "Monte-Carlo ")
+    if trials:
+        from .studies.fair import builtin_fair
+
+        items += items_for(builtin_fair(), PAPER_FAMILIES, "fair comparison ")
+    warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"))
+
+
 def _paper_compare(trials: int, seed: int, prog, task):
     """The fair comparison on the paper's families, in a temporary folder."""
     import tempfile
@@ -151,6 +168,7 @@ def paper(
                 prog.advance(task)
                 prog.update(task, description=f"{msg}: done")
 
+            _warm_paper(sc, robustness_samples, compare_trials, prog, task)
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                  on_step=tick)
             fair = _paper_compare(compare_trials, seed, prog, task) if compare_trials else None

@@ -1,0 +1,99 @@
+"""Compile the kernels a study needs before it runs: on every core, with progress.
+
+A cold first run spends most of its time compiling numba kernels, one loop per (plant,
+law) pair.  :func:`warm` lists the controllers a study will run, compiles (or loads from
+the disk cache) exactly the loops each needs by a run of two integration steps, spreads
+the controllers over worker processes (each writes what it compiles to numba's cache),
+then loads them all in this process: processes the study forks afterwards inherit
+them.  ``on_progress(done, total, what)`` says what is compiling and how much remains.
+Where the kernels are already cached it costs a fraction of a second per controller.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+__all__ = ["Item", "items_for", "warm"]
+
+#: ``(scenario as a dict, controller name, what for)``: one controller to warm.
+Item = tuple[dict, str, str]
+
+
+def items_for(sc, names=None, prefix: str = "") -> list[Item]:
+    """One item per controller of ``sc`` (or those named), labelled ``prefix + name``."""
+    doc = sc.to_dict()
+    return [(doc, c.name, prefix + c.name) for c in sc.controllers
+            if names is None or c.name in names]
+
+
+def touch(item: Item) -> float:
+    """Build the controller and run it for two steps (compiling its loops); seconds taken."""
+    from ..integrators import RK4
+    from ..simulate import simulate
+    from .scenario import Scenario
+
+    t0 = time.perf_counter()
+    doc, name, _ = item
+    sc = Scenario.from_dict(doc)
+    spec = next(c for c in sc.controllers if c.name == name)
+    arm = sc.plant.build()
+    ctrl = spec.build(arm)
+    ts = float(getattr(ctrl, "sample_time", 0.0) or 0.0)
+    h = ts if ts > 0 else 1e-3
+    simulate(arm, ctrl, sc.reference.build(), sc.disturbance.build(), 2 * h, x0=sc.x0,
+             integrator=RK4(h, check=False), record_dt=None)
+    systems = getattr(ctrl, "systems", None)
+    if systems:                          # the report's control surfaces evaluate the systems
+        import numpy as np
+
+        for fis in systems[:2]:
+            fis.evaluate(np.zeros((1, len(fis.inputs))))
+    return time.perf_counter() - t0
+
+
+def _touch_all(items: list[Item]) -> list[float]:
+    return [touch(i) for i in items]
+
+
+def warm(items: list[Item], processes: int | None = None,
+         on_progress: Callable[[int, int, str], None] | None = None) -> dict[str, float]:
+    """Compile every item's kernels (see the module docstring); seconds per item in the
+    workers (0 where the work ran here only)."""
+    say = on_progress or (lambda d, n, w: None)
+    total = len(items)
+    if not items:
+        return {}
+    procs = processes if processes is not None else min(len(items), _cores())
+    took: dict[str, float] = {}
+    if procs > 1 and "fork" in _methods():
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        say(0, total, "compiling kernels: " + ", ".join(i[2] for i in items))
+        with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as pool:
+            futs = {pool.submit(touch, it): it for it in items}
+            done = 0
+            for f in as_completed(futs):
+                done += 1
+                took[futs[f][2]] = f.result()
+                say(done, total, f"compiled {futs[f][2]}")
+    for k, it in enumerate(items):           # now from the disk cache, into this process
+        say(k, total, f"loading {it[2]}")
+        took.setdefault(it[2], 0.0)
+        touch(it)
+    say(total, total, "kernels ready")
+    return took
+
+
+def _cores() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def _methods() -> list[str]:
+    import multiprocessing as mp
+
+    return mp.get_all_start_methods()
