@@ -4,8 +4,9 @@ A space is a list of :class:`Param` (a name, a range, log or linear) and a funct
 writes a point of the space into the controller's scenario table.  Ranges are wide
 (decades around the physically sensible values) so that no family is tuned in a box
 that flatters another: gains acting on the same error have the same range (a PID's
-``kp`` and the fuzzy output-gain universes both reach 1e5 N*m/rad).  The tuner tunes the terms a design uses: a PID whose integral
-(or derivative) gains are zero on every joint keeps them zero (a P or PD design stays
+``kp`` and the fuzzy output-gain universes both reach 1e5 N*m/rad; computed torque and
+sliding mode reach a bandwidth of 1e4 rad/s).  The tuner tunes the terms a design uses:
+a PID whose integral (or derivative) gains are zero on every joint keeps them zero (a P or PD design stays
 one), so a fixed-gain P controller is a PID with ``ki = kd = 0``.
 
 The fuzzy family tunes its membership functions: the universes of the inputs (symmetric,
@@ -83,17 +84,34 @@ def _fuzzy(table: dict, nq: int) -> Space:
     return Space(ps, write, "universes of the inputs and of the output gains")
 
 
-def _per_joint(names: tuple[tuple[str, float, float], ...]) -> Callable[[dict, int], Space]:
-    def make(table: dict, nq: int) -> Space:
-        ps = tuple(Param(f"{n}[{j}]", lo, hi) for n, lo, hi in names for j in range(nq))
+def _computed_torque(table: dict, nq: int) -> Space:
+    """Bandwidth and damping per joint (the error dynamics e'' + kd e' + kp e = 0):
+    ``kp = wn^2``, ``kd = 2 zeta wn``."""
+    ps = tuple(Param(f"{n}[{j}]", lo, hi) for n, lo, hi in (("wn", 1.0, 1.0e4),
+                                                             ("zeta", 0.2, 5.0))
+               for j in range(nq))
 
-        def write(t: dict, v: dict) -> dict:
-            t = {**t}
-            for n, _, _ in names:
-                t[n] = [v[f"{n}[{j}]"] for j in range(nq)]
-            return t
-        return Space(ps, write, ", ".join(n for n, _, _ in names) + " per joint")
-    return make
+    def write(t: dict, v: dict) -> dict:
+        wn = [v[f"wn[{j}]"] for j in range(nq)]
+        return {**t, "kp": [w * w for w in wn],
+                "kd": [2.0 * v[f"zeta[{j}]"] * w for j, w in enumerate(wn)]}
+    return Space(ps, write, "bandwidth wn and damping zeta per joint (kp = wn², kd = 2 zeta wn)")
+
+
+def _sliding_mode(table: dict, nq: int) -> Space:
+    """The surface slope, the gain inside the boundary layer and its width per joint:
+    ``k = eta phi`` (inside the layer the law is a PD, e'' = -eta (e' + lam e))."""
+    ps = tuple(Param(f"{n}[{j}]", lo, hi) for n, lo, hi in (("lam", 1.0, 1.0e4),
+                                                             ("eta", 1.0, 1.0e5),
+                                                             ("phi", 1.0e-3, 10.0))
+               for j in range(nq))
+
+    def write(t: dict, v: dict) -> dict:
+        return {**t, "lam": [v[f"lam[{j}]"] for j in range(nq)],
+                "phi": [v[f"phi[{j}]"] for j in range(nq)],
+                "k": [v[f"eta[{j}]"] * v[f"phi[{j}]"] for j in range(nq)]}
+    return Space(ps, write, "slope lam, in-layer gain eta and layer width phi per joint "
+                            "(k = eta phi)")
 
 
 def _mpc(extra: tuple[Param, ...] = ()) -> Callable[[dict, int], Space]:
@@ -124,8 +142,8 @@ _SPACES: dict[str, Callable[[dict, int], Space]] = {
     "mpc": _mpc(),
     "ltv_mpc": _mpc(),
     "offset_free_mpc": _mpc((Param("observer_gain", 0.01, 1.0),)),
-    "computed_torque": _per_joint((("kp", 1.0, 1.0e6), ("kd", 0.1, 5.0e3))),
-    "sliding_mode": _per_joint((("lam", 0.5, 1.0e3), ("k", 1.0, 1.0e6), ("phi", 1.0e-3, 10.0))),
+    "computed_torque": _computed_torque,
+    "sliding_mode": _sliding_mode,
     "lqr": _lqr,
 }
 

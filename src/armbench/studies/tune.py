@@ -63,7 +63,8 @@ class TunePlan:
     def key(self) -> dict:
         return {"scenario": self.scenario, "controller": self.controller,
                 "type": self.type_name, "sampler": self.sampler, "pareto": self.pareto,
-                "seed": self.seed}
+                "seed": self.seed,
+                "space": [[p.name, p.lo, p.hi, p.log] for p in self.space().params]}
 
 
 def _table(doc: dict, name: str) -> dict:
