@@ -43,7 +43,7 @@ def test_bad_values_give_one_line_naming_the_key(tmp_path, patch, key):
 
 def test_bad_controller_and_signal_keys(tmp_path):
     cases = {
-        '[[controllers]]\ntype = "lqr"\n': "controllers[0].type: must be one of",
+        '[[controllers]]\ntype = "lqg"\n': "controllers[0].type: must be one of",
         '[[controllers]]\ntype = "pid"\n[controllers.joint1]\nkp = 1\nfoo = 2\n':
             "controllers[0].joint1.foo: unknown key",
         '[[controllers]]\ntype = "pid"\nsample_time = 0.003\n[integrator]\nmethod="rk4"\n'
