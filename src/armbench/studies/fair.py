@@ -17,7 +17,6 @@ equal effort, the robustness table and the verdicts on the paper's claims.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -104,15 +103,14 @@ def paper_claims(summaries: dict[str, dict], mc: dict | None) -> list[dict]:
         if p is not None:
             out.append({"claim": text, "kind": "equal effort", **p})
     if mc is not None and "fuzzy" in mc["controllers"]:
+        # ranked as `armbench montecarlo` ranks: fewest divergences, then the smallest 95th
+        # percentile of IAE(e1)+IAE(e3) (not-converged samples are a numerical verdict on a
+        # sample, not a failure of the controller, and count with their metrics)
         rob = {n: _robust(mc, n) for n in mc["controllers"]}
-
-        def key(n):
-            r = rob[n]
-            return (r["diverged"] + r["not_converged"], r["q95"] if r["q95"] is not None
-                    else math.inf)
-        best = min(rob, key=key)
+        best = mc["ranking"][0]
         out.append({"claim": "the fuzzy controller is the most robust", "kind": "Monte-Carlo",
-                    "most_robust": best, "holds": best == "fuzzy", "families": rob})
+                    "most_robust": best, "holds": best == "fuzzy",
+                    "fuzzy_rank": mc["ranking"].index("fuzzy") + 1, "families": rob})
     return out
 
 
@@ -126,8 +124,9 @@ def claims_text(claims: list[dict]) -> list[str]:
             lines.append(f"{c['claim']}: {verdict} at equal effort (rms_u <= {c['rms_u']:.4g} "
                          f"N*m: {c['a']} {ia}, {c['b']} {ib})")
         else:
-            lines.append(f"{c['claim']}: {verdict} (most robust in the paired Monte-Carlo: "
-                         f"{c['most_robust']})")
+            lines.append(f"{c['claim']}: {verdict} (the paired Monte-Carlo ranks it "
+                         f"{c['fuzzy_rank']} of {len(c['families'])}, by divergences then the "
+                         f"95th percentile of IAE(e1)+IAE(e3); most robust: {c['most_robust']})")
     return lines
 
 
