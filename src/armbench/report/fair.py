@@ -79,8 +79,8 @@ def fair_blocks(sc, doc: dict, figures: bool) -> list[Block]:
         b.append(Block("p", "IAE(e1)+IAE(e3) of each family's best trial using no more effort "
                             "(rms_u) than the level; the levels are the efforts of each family's "
                             "best design.  — : the family has no ok design that frugal."))
-        head = ["family"] + [f"≤ {fmt(lv)} N·m ({', '.join(ee['from'][lv])})"
-                             for lv in ee["levels_rms_u"]]
+        head = ["family"] + [f"≤ {fmt(lv)} N·m ({', '.join(who)})"
+                             for lv, who in zip(ee["levels_rms_u"], ee["from"], strict=True)]
         body = [[n] + [fmt(v) for v in vals] for n, vals in ee["iae_pos"].items()]
         b.append(Block("table", (head, body)))
     mc = doc.get("montecarlo")

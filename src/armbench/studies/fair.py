@@ -56,17 +56,17 @@ def _front(s: dict) -> list[tuple[float, float]]:
 
 def at_effort(s: dict, level: float) -> float | None:
     """The family's least ``IAE(e1)+IAE(e3)`` using no more effort than ``level``."""
-    vals = [iae for e, iae in _front(s) if e <= level * (1 + 1e-12)]
+    vals = [iae for e, iae in _front(s) if e <= level * (1 + 1e-9)]
     return min(vals) if vals else None
 
 
 def equal_effort(summaries: dict[str, dict]) -> dict:
     """Each family's tracking at the effort of every family's best design (``levels``)."""
-    levels = sorted({round(s["best"]["rms_u"], 6) for s in summaries.values() if s["best"]})
+    levels = sorted({s["best"]["rms_u"] for s in summaries.values() if s["best"]})
     rows = {name: [at_effort(s, lv) for lv in levels] for name, s in summaries.items()}
     return {"levels_rms_u": levels, "iae_pos": rows,
-            "from": {lv: [n for n, s in summaries.items() if s["best"] and
-                          round(s["best"]["rms_u"], 6) == lv] for lv in levels}}
+            "from": [[n for n, s in summaries.items() if s["best"] and s["best"]["rms_u"] == lv]
+                     for lv in levels]}
 
 
 def _pair(summaries: dict, a: str, b: str) -> dict | None:
