@@ -5,14 +5,8 @@ whose every output is defuzzified by the centroid in ``mode = "exact"``, with mi
 implication and max aggregation, piecewise-linear output sets (``trimf``, ``trapmf``,
 ``linsmf``, ``linzmf``, vertical edges included) and no NOT consequent; the rules' AND and
 OR methods, weights, don't-cares, NOT antecedents and input shapes are the general
-kernel's (:func:`.kernel.fis_firing`), so any of them may be used.
-
-What does not depend on the input is computed once, when the system is built
-(:func:`build_fast`): per output, the sorted breakpoints of its sets inside the universe
-(the ends and every vertex inside) and, on each interval between two of them, the sets
-that are not zero there with their one-sided values at the interval's ends (each set is
-linear on the interval, so a vertical edge at an end is never evaluated at the jump).
-
+kernel's (:func:`.kernel.fis_firing`), so any of them may be used.  What does not depend
+on the input is computed once (:func:`.fast_build.build_fast`, with the packed layout).
 For an input (:func:`fast_eval`): the memberships and each rule's firing strength
 (weight included), and per output set its level, the largest strength of the rules that
 name it (max aggregation of min-implied sets: the clipped set is ``min(level, mu)``).
@@ -22,19 +16,16 @@ that fired there is split where a set meets its level and where the largest set 
 first, of those rising faster); on each piece it is one line, whose area and moment
 ``(b - a)(fa + fb)/2`` and ``(b - a)(fa (2a + b) + fb (a + 2b))/6`` are exact.  No
 sampling and no allocation: scratch lives on the stack (:mod:`.stack`), so the law built
-on it (:func:`.law.fuzzy_fast_law`) is compiled without reference counting.
-
-Where no rule fires for an output, or the aggregate has no area inside the universe,
-the output is the system's no-fire value and its bit is set in the returned mask, as in
-the general kernel.
+on it (:func:`.law.fuzzy_fast_law`) is compiled without reference counting.  Where no
+rule fires for an output, or the aggregate has no area inside the universe, the output
+is the system's no-fire value and its bit is set in the returned mask (the general kernel's).
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-from .membership import MF_CODES, mf_value, packed_params, pl_value
+from .membership import mf_value, pl_value
 from .packed import (
     AGG_MAX,
     AND_MIN,
@@ -54,186 +45,23 @@ from .packed import (
 )
 from .stack import stack_empty
 
-__all__ = ["ACT_MAX", "LEV_MAX", "MU_MAX", "build_fast", "fast_eval", "fast_eval_batch",
-           "fast_reason"]
+__all__ = ["ACT_MAX", "LEV_MAX", "MU_MAX", "fast_eval", "fast_eval_batch"]
 
-MU_MAX = 256    # membership slots of one system: each input set, its complement, 1 and 0
-LEV_MAX = 128   # level slots of one system: each output set, all outputs together, and one more
-ACT_MAX = 32    # sets not zero on one interval between an output's breakpoints
+# slots of one system: memberships (each input set, its complement, 1 and 0), levels (each
+# output set, and one more) and the sets not zero on one interval between breakpoints
+MU_MAX, LEV_MAX, ACT_MAX = 256, 128, 32
 
-# The fast block, offsets relative to its start.  Header:
-(_F_NOUT, _F_NLEV, _F_NMU, _F_PIV0, _F_NPIV, _F_PSTART, _F_NALW, _F_ALW, _F_REC, _F_NOT,
- _F_PLIN, _F_MFS) = range(12)
-_F_OUT = 12     # then the offset of each output's block
-# * rule records, ``rec`` floats each: [connection (1 AND), weight, one membership slot per
-#   input, one level slot per output].  AND rules whose antecedent on the pivot input names
-#   a set are grouped by that set (``n_pivot + 1`` starts at _F_PSTART, counted in records
-#   from the record after them); every other rule is one of the ``n_always`` records at
-#   _F_ALW.  Membership slots: each input set (``mu``), its complement (``n_mu + j``), then
-#   1 and 0 (a don't-care under AND and under OR).  Level slots: each output set, then one
-#   that no output reads (no consequent).
-# * where every input set is piecewise linear (_F_PLIN), each set as a trapezoid
-#   ``(a, b, c, d)`` at _F_MFS (a ``trimf`` as ``(a, b, b, c)``, the same values).
-# * an output's block: [G, grid y_0..y_(G-1), entry starts s_0..s_(G-1), entries
-#   (level slot, va, vb)...] for the G - 1 intervals between its breakpoints.
+# The fast block's header (offsets from its start), then each output block's offset:
+(_F_NOUT, _F_NLEV, _F_NMU, _F_PIV0, _F_N0, _F_PIV1, _F_N1, _F_CELLS, _F_NALW, _F_ALW, _F_REC,
+ _F_NOT, _F_PLIN, _F_MFS, _F_OUT) = range(15)
 _O_G, _O_GRID = 0, 1
 
 
-def fast_reason(fis) -> str | None:
-    """Why ``fis`` does not take the fast path, or ``None`` where it does."""
-    if fis.type != "mamdani":
-        return "a Sugeno system"
-    if fis.mode != "exact":
-        return f"mode {fis.mode!r} (sampled defuzzification)"
-    if fis.defuzz_method != "centroid":
-        return f"defuzzification {fis.defuzz_method!r}"
-    if fis.imp_method != "min":
-        return f"implication {fis.imp_method!r}"
-    if fis.agg_method != "max":
-        return f"aggregation {fis.agg_method!r}"
-    for o, v in enumerate(fis.outputs):
-        for m in v.mfs:
-            if MF_CODES.get(m.type, -1) not in (0, 1):
-                return f"output {v.name!r} has the set {m.name!r} ({m.type}), not piecewise linear"
-        if any(r.consequent[o] < 0 for r in fis.rules):
-            return f"a NOT consequent of output {v.name!r}"
-    if 2 * sum(len(v.mfs) for v in fis.inputs) + 2 > MU_MAX:
-        return f"more than {(MU_MAX - 2) // 2} input membership functions"
-    if sum(len(v.mfs) for v in fis.outputs) + 1 > LEV_MAX:
-        return f"more than {LEV_MAX - 1} output sets"
-    for v in fis.outputs:
-        if max(len(e) for e in _intervals(v)[1]) > ACT_MAX:
-            return f"more than {ACT_MAX} sets of {v.name!r} overlap"
-    return None
+@njit(cache=True, error_model="numpy", inline="always")
+def _at(p, i):
+    return max(int(p[i]), 0)
 
 
-def _trapezoid(m) -> tuple[float, float, float, float]:
-    p = packed_params(m.type, m.params)
-    return (p[0], p[1], p[1], p[2]) if m.type == "trimf" else p
-
-
-def _intervals(v) -> tuple[list[float], list[list[tuple[int, float, float]]]]:
-    """The breakpoints of output ``v`` inside its universe and, per interval, the sets not
-    zero on it: ``(set index, value at the left end, value at the right end)`` (one-sided)."""
-    lo, hi = v.range
-    shapes = [_trapezoid(m) for m in v.mfs]
-    grid = sorted({lo, hi} | {q for sh in shapes for q in sh if lo < q < hi})
-    out = []
-    for y0, y1 in zip(grid[:-1], grid[1:], strict=True):
-        mid = 0.5 * (y0 + y1)
-        row = []
-        for k, (a, b, c, d) in enumerate(shapes):
-            if mid < a or mid > d:
-                continue
-            if mid < b:
-                va, vb = (y0 - a) / (b - a), (y1 - a) / (b - a)
-            elif mid <= c:
-                va = vb = 1.0
-            else:
-                va, vb = (d - y0) / (d - c), (d - y1) / (d - c)
-            va, vb = min(max(va, 0.0), 1.0), min(max(vb, 0.0), 1.0)
-            if va > 0.0 or vb > 0.0:
-                row.append((k, va, vb))
-        out.append(row)
-    return grid, out
-
-
-def _trapezoid(m) -> tuple[float, float, float, float]:
-    p = packed_params(m.type, m.params)
-    return (p[0], p[1], p[1], p[2]) if m.type == "trimf" else p
-
-
-def _intervals(v) -> tuple[list[float], list[list[tuple[int, float, float]]]]:
-    """The breakpoints of output ``v`` inside its universe and, per interval, the sets not
-    zero on it: ``(set index, value at the left end, value at the right end)`` (one-sided)."""
-    lo, hi = v.range
-    shapes = [_trapezoid(m) for m in v.mfs]
-    grid = sorted({lo, hi} | {q for sh in shapes for q in sh if lo < q < hi})
-    out = []
-    for y0, y1 in zip(grid[:-1], grid[1:], strict=True):
-        mid = 0.5 * (y0 + y1)
-        row = []
-        for k, (a, b, c, d) in enumerate(shapes):
-            if mid < a or mid > d:
-                continue
-            if mid < b:
-                va, vb = (y0 - a) / (b - a), (y1 - a) / (b - a)
-            elif mid <= c:
-                va = vb = 1.0
-            else:
-                va, vb = (d - y0) / (d - c), (d - y1) / (d - c)
-            va, vb = min(max(va, 0.0), 1.0), min(max(vb, 0.0), 1.0)
-            if va > 0.0 or vb > 0.0:
-                row.append((k, va, vb))
-        out.append(row)
-    return grid, out
-
-
-def _pivot(fis) -> int:
-    """The input whose sets split the AND rules best: the most rules naming one of its
-    sets, then the most sets."""
-    def score(i):
-        named = sum(1 for r in fis.rules if r.connection == 1 and r.antecedent[i] > 0)
-        return (named, len(fis.inputs[i].mfs), -i)
-    return max(range(len(fis.inputs)), key=score)
-
-
-def build_fast(fis) -> np.ndarray:
-    """The fast block of ``fis`` (layout above); call only where :func:`fast_reason` is None."""
-    nin, nout = len(fis.inputs), len(fis.outputs)
-    vstart = np.cumsum([0] + [len(v.mfs) for v in fis.inputs])
-    nmu = int(vstart[-1])
-    nlev = sum(len(v.mfs) for v in fis.outputs)
-    lbase = np.cumsum([0] + [len(v.mfs) for v in fis.outputs])
-    piv = _pivot(fis)
-    one, zero = 2 * nmu, 2 * nmu + 1
-
-    def record(r):
-        dont = one if r.connection == 1 else zero
-        ants = [dont if k == 0 else (vstart[i] + k - 1 if k > 0 else nmu + vstart[i] - k - 1)
-                for i, k in enumerate(r.antecedent)]
-        levs = [lbase[o] + k - 1 if k > 0 else nlev for o, k in enumerate(r.consequent)]
-        return [float(r.connection == 1), float(r.weight)] + [float(v) for v in ants + levs]
-
-    groups: list[list[list[float]]] = [[] for _ in fis.inputs[piv].mfs]
-    always = []
-    for r in fis.rules:
-        if r.connection == 1 and r.antecedent[piv] > 0:
-            groups[r.antecedent[piv] - 1].append(record(r))
-        else:
-            always.append(record(r))
-    rec = 2 + nin + nout
-    pstart = np.cumsum([0] + [len(g) for g in groups]).astype(float)
-    recs = np.array([x for g in groups for rr in g for x in rr] + [x for rr in always for x in rr],
-                    dtype=float)
-    plin = all(MF_CODES[m.type] in (0, 1) for v in fis.inputs for m in v.mfs)
-    mfs = np.array([x for v in fis.inputs for m in v.mfs for x in _trapezoid(m)] if plin else [],
-                   dtype=float)
-    has_not = any(k < 0 for r in fis.rules for k in r.antecedent)
-    head = np.zeros(_F_OUT + nout)
-    head[[_F_NOUT, _F_NLEV, _F_NMU, _F_PIV0, _F_NPIV, _F_NALW, _F_REC, _F_NOT, _F_PLIN]] = [
-        nout, nlev, nmu, vstart[piv], len(groups), len(always), rec, float(has_not), float(plin)]
-    off = head.size
-    head[_F_PSTART] = off
-    head[_F_ALW] = off + pstart.size + rec * int(pstart[-1])
-    off += pstart.size + recs.size
-    head[_F_MFS] = off
-    off += mfs.size
-    blocks = [pstart, recs, mfs]
-    for o, v in enumerate(fis.outputs):
-        grid, rows = _intervals(v)
-        g = len(grid)
-        starts = np.cumsum([0] + [len(r) for r in rows]).astype(float)
-        ent = np.array([x for r in rows for (k, va, vb) in r for x in (lbase[o] + k, va, vb)],
-                       dtype=float)
-        blk = np.concatenate([[float(g)], np.array(grid, dtype=float), starts, ent])
-        head[_F_OUT + o] = float(off)
-        blocks.append(blk)
-        off += blk.size
-    return np.concatenate([head] + blocks)
-
-
-# ------------------------------------------------------------------ compiled evaluation
 @njit(cache=True, error_model="numpy", inline="always")
 def _piece(ya, yb, fa, fb):
     """Area and moment of the line from ``(ya, fa)`` to ``(yb, fb)``."""
@@ -271,8 +99,7 @@ def _max2(ya, yb, f1a, f1b, f2a, f2b):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _two(y0, y1, va1, vb1, l1, va2, vb2, l2):
-    """Area and moment of ``max(min(l1, line1), min(l2, line2))`` on ``[y0, y1]``: split
-    where each line meets its level, then the larger of two lines on each piece."""
+    """Area and moment of ``max(min(l1, line1), min(l2, line2))`` on ``[y0, y1]``."""
     t1 = (l1 - va1) / (vb1 - va1) if (va1 - l1) * (vb1 - l1) < 0.0 else 1.0
     t2 = (l2 - va2) / (vb2 - va2) if (va2 - l2) * (vb2 - l2) < 0.0 else 1.0
     if t2 < t1:
@@ -398,35 +225,38 @@ def _trap(a, b, c, d, x):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _memberships(p, fo, go, x, mu):
-    """Input memberships (as :func:`.kernel.fis_firing`), their complements (NOT
-    antecedents), then 1 and 0 (don't-cares under AND and OR) into ``mu``."""
-    nin = int(p[fo + H_NIN])
-    rng = fo + int(p[fo + H_RANGES])
-    vst = fo + int(p[fo + H_VSTART])
+    """Input memberships, their complements (NOT), then 1 and 0 (don't-cares) into ``mu``."""
+    nin = _at(p, fo + H_NIN)
+    rng = fo + _at(p, fo + H_RANGES)
+    vst = fo + _at(p, fo + H_VSTART)
     clip = p[fo + H_CLIP] > 0
-    plin = p[go + _F_PLIN] > 0.0
-    mfs = go + int(p[go + _F_MFS])
-    mft = fo + int(p[fo + H_MFTYPE])
-    mfp = fo + int(p[fo + H_MFPAR])
-    for i in range(nin):
-        xi = x[i]
-        if clip:
-            xi = min(max(xi, p[rng + 2 * i]), p[rng + 2 * i + 1])
-        j0 = int(p[vst + i])
-        j1 = int(p[vst + i + 1])
-        if plin:
-            for j in range(j0, j1):
+    nmu = _at(p, go + _F_NMU)
+    if p[go + _F_PLIN] > 0.0:
+        mfs = go + _at(p, go + _F_MFS)
+        for i in range(nin):
+            xi = x[i]
+            if clip:
+                xi = min(max(xi, p[rng + 2 * i]), p[rng + 2 * i + 1])
+            for j in range(_at(p, vst + i), _at(p, vst + i + 1)):
                 q = mfs + 4 * j
-                mu[j] = _trap(p[q], p[q + 1], p[q + 2], p[q + 3], xi)
-        else:
-            for j in range(j0, j1):
+                v = _trap(p[q], p[q + 1], p[q + 2], p[q + 3], xi)
+                mu[j] = v
+                if v > 1.0:     # never: an exit LLVM does not vectorise (gathers, for a few sets)
+                    break
+    else:
+        mft = fo + _at(p, fo + H_MFTYPE)
+        mfp = fo + _at(p, fo + H_MFPAR)
+        for i in range(nin):
+            xi = x[i]
+            if clip:
+                xi = min(max(xi, p[rng + 2 * i]), p[rng + 2 * i + 1])
+            for j in range(_at(p, vst + i), _at(p, vst + i + 1)):
                 code = int(p[mft + j])
                 off = mfp + 4 * j
                 if code <= 1:
                     mu[j] = pl_value(code, p[off], p[off + 1], p[off + 2], p[off + 3], xi)
                 else:
                     mu[j] = mf_value(code, p, off, xi)
-    nmu = int(p[go + _F_NMU])
     if p[go + _F_NOT] > 0.0:
         for j in range(nmu):
             mu[nmu + j] = 1.0 - mu[j]
@@ -437,64 +267,72 @@ def _memberships(p, fo, go, x, mu):
 @njit(cache=True, error_model="numpy", inline="always")
 def _fire(p, fo, go, mu, lev):
     """Each output set's level: the largest firing strength (weight included) of the rules
-    naming it.  An AND rule whose pivot set is zero fires at zero and is skipped.  The
-    general kernel's arithmetic: ``1 min m0 min m1 ...`` or ``1 * m0 * m1 ...`` in input
-    order (``min(m0, m1)`` and ``m0 * m1`` with two inputs: the same values)."""
-    nin = int(p[fo + H_NIN])
-    nout = int(p[fo + H_NOUT])
+    naming it, with the general kernel's arithmetic (``1 min m0 min m1 ...`` or
+    ``1 * m0 * m1 ...`` in input order; with two inputs ``min(m0, m1)`` and ``m0 * m1``,
+    the same values)."""
+    nin = _at(p, fo + H_NIN)
+    nout = _at(p, fo + H_NOUT)
     andm = int(p[fo + H_AND])
     orm = int(p[fo + H_OR])
-    for j in range(int(p[go + _F_NLEV]) + 1):
+    for j in range(_at(p, go + _F_NLEV) + 1):
         lev[j] = 0.0
-    rec = int(p[go + _F_REC])
-    ps = go + int(p[go + _F_PSTART])
-    piv0 = int(p[go + _F_PIV0])
-    npiv = int(p[go + _F_NPIV])
-    first = ps + npiv + 1
-    if nin == 2 and nout == 1:
-        for jj in range(npiv):
-            if mu[piv0 + jj] > 0.0:
-                for q in range(first + rec * int(p[ps + jj]), first + rec * int(p[ps + jj + 1]),
-                               rec):
-                    m0 = mu[int(p[q + 2])]
-                    m1 = mu[int(p[q + 3])]
-                    a = p[q + 1] * (min(m0, m1) if andm == AND_MIN else m0 * m1)
-                    c = int(p[q + 4])
-                    lev[c] = max(lev[c], a)
-    else:
-        for jj in range(npiv):
-            if mu[piv0 + jj] > 0.0:
-                for q in range(first + rec * int(p[ps + jj]), first + rec * int(p[ps + jj + 1]),
-                               rec):
+    rec = _at(p, go + _F_REC)
+    cs = go + _at(p, go + _F_CELLS)
+    piv0 = _at(p, go + _F_PIV0)
+    piv1 = _at(p, go + _F_PIV1)
+    n0 = _at(p, go + _F_N0)
+    n1 = _at(p, go + _F_N1)
+    first = cs + n0 * n1 + 1
+    for j0 in range(n0):
+        m0 = mu[piv0 + j0]
+        if not m0 > 0.0:
+            continue
+        for j1 in range(n1):
+            m1 = mu[piv1 + j1]
+            if not m1 > 0.0:
+                continue
+            c0 = cs + j0 * n1 + j1
+            r0 = _at(p, c0)
+            r1 = _at(p, c0 + 1)
+            if nin == 2 and nout == 1:      # the antecedents are the pivots' sets
+                acc = min(m0, m1) if andm == AND_MIN else m0 * m1
+                for r in range(r0, r1):
+                    q = first + 5 * r
+                    c = _at(p, q + 4)
+                    lev[c] = max(lev[c], p[q + 1] * acc)
+            else:
+                for r in range(r0, r1):
+                    q = first + rec * r
                     acc = 1.0
                     for i in range(nin):
-                        m = mu[int(p[q + 2 + i])]
+                        m = mu[_at(p, q + 2 + i)]
                         acc = min(acc, m) if andm == AND_MIN else acc * m
                     a = p[q + 1] * acc
                     for o in range(nout):
-                        c = int(p[q + 2 + nin + o])
+                        c = _at(p, q + 2 + nin + o)
                         lev[c] = max(lev[c], a)
-    q0 = go + int(p[go + _F_ALW])
-    for q in range(q0, q0 + rec * int(p[go + _F_NALW]), rec):
+    qa = go + _at(p, go + _F_ALW)
+    for r in range(_at(p, go + _F_NALW)):
+        q = qa + rec * r
         is_and = p[q] > 0.5
         acc = 1.0 if is_and else 0.0
         for i in range(nin):
-            m = mu[int(p[q + 2 + i])]
+            m = mu[_at(p, q + 2 + i)]
             if is_and:
                 acc = min(acc, m) if andm == AND_MIN else acc * m
             else:
                 acc = max(acc, m) if orm == OR_MAX else acc + m - acc * m
         a = p[q + 1] * acc
         for o in range(nout):
-            c = int(p[q + 2 + nin + o])
+            c = _at(p, q + 2 + nin + o)
             lev[c] = max(lev[c], a)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     """Moment and area of output ``o``'s aggregate, interval by interval."""
-    ob = go + int(p[go + _F_OUT + o])
-    g = int(p[ob + _O_G])
+    ob = go + _at(p, go + _F_OUT + o)
+    g = _at(p, ob + _O_G)
     grid = ob + _O_GRID
     starts = grid + g
     ent = starts + g
@@ -502,8 +340,9 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     mom = 0.0
     for j in range(g - 1):
         m = 0
-        for q in range(ent + 3 * int(p[starts + j]), ent + 3 * int(p[starts + j + 1]), 3):
-            lk = lev[int(p[q])]
+        for e in range(_at(p, starts + j), _at(p, starts + j + 1)):
+            q = ent + 3 * e
+            lk = lev[_at(p, q)]
             if lk > 0.0:
                 va[m] = p[q + 1]
                 vb[m] = p[q + 2]
@@ -526,6 +365,8 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
 def fast_eval(p, fo, go, x, out):
     """Evaluate the system packed at ``p[fo:]`` with its fast block at ``p[go:]`` for the
     input ``x``; writes the outputs into ``out`` and returns the no-fire bit mask."""
+    fo = max(fo, 0)
+    go = max(go, 0)
     mu = stack_empty(MU_MAX)
     lev = stack_empty(LEV_MAX)
     va = stack_empty(ACT_MAX)
@@ -537,12 +378,12 @@ def fast_eval(p, fo, go, x, out):
     _memberships(p, fo, go, x, mu)
     _fire(p, fo, go, mu, lev)
     mask = 0
-    for o in range(int(p[fo + H_NOUT])):
+    for o in range(_at(p, fo + H_NOUT)):
         mom, area = _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut)
         if area > 0.0:
             out[o] = mom / area
         else:
-            out[o] = p[fo + int(p[fo + H_DEFAULT]) + o]
+            out[o] = p[fo + _at(p, fo + H_DEFAULT) + o]
             mask |= 1 << o
     return mask
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import fast as F
+from . import fast_build as FB
 from . import kernel as K
 from . import packed as P
 from .membership import MF_CODES, PIECEWISE_LINEAR, packed_params, validate_mf
@@ -181,9 +182,9 @@ class FIS:
             raise ValueError(f"fis {self.name!r}: no_fire needs one finite value per output")
         object.__setattr__(self, "no_fire", nf)
         object.__setattr__(self, "_flat", self._pack())
-        reason = F.fast_reason(self)
+        reason = FB.fast_reason(self)
         object.__setattr__(self, "_fast", None if reason is not None else
-                           np.concatenate([self._flat, F.build_fast(self)]))
+                           np.concatenate([self._flat, FB.build_fast(self)]))
 
     # ---------------------------------------------------------------- packing
     def _pack(self) -> np.ndarray:
@@ -268,7 +269,7 @@ class FIS:
     @property
     def fast_path_reason(self) -> str | None:
         """Why the system does not take the fast path (``None`` where it does)."""
-        return F.fast_reason(self)
+        return FB.fast_reason(self)
 
     @property
     def fast_packed(self) -> np.ndarray | None:
