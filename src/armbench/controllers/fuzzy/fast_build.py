@@ -188,8 +188,3 @@ def build_fast(fis) -> np.ndarray:
         blocks.append(blk)
         off += blk.size
     return np.concatenate([head] + blocks)
-
-
-# ------------------------------------------------------------------ compiled evaluation
-# Indices read from the block go through _at: known to be >= 0, they need no wrap-around
-# of negative indices, which numba otherwise adds to every access.
