@@ -164,12 +164,12 @@ class CompiledController(ControllerBase):
         apply_for(law)(float(t), x, xd, ad, d, z, law.params, ref, dist, u, zout, sig)
         return u, zout, sig
 
-    def step(self, t, x, x_d, z):
-        u, zout, _ = self._run(t, x, x_d, z)
+    def step(self, t, x, x_d, z, a_d=None):
+        u, zout, _ = self._run(t, x, x_d, z, a_d=a_d)
         return u, zout
 
-    def signals(self, t, x, x_d, z):
-        return self._run(t, x, x_d, z)[2]
+    def signals(self, t, x, x_d, z, a_d=None):
+        return self._run(t, x, x_d, z, a_d=a_d)[2]
 
 
 def _no_writes(ctrl, method: str, given, originals) -> None:

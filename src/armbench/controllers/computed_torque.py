@@ -140,10 +140,3 @@ class ComputedTorque(CompiledController):
 
     def compiled(self) -> CompiledLaw:
         return self._law
-
-    def step(self, t, x, x_d, z, a_d=None):
-        u, zout, _ = self._run(t, x, x_d, z, a_d=a_d)
-        return u, zout
-
-    def signals(self, t, x, x_d, z, a_d=None):
-        return self._run(t, x, x_d, z, a_d=a_d)[2]
