@@ -1,8 +1,20 @@
-"""Fuzzy inference speed: armbench against scikit-fuzzy, on the paper's 5x5 K1 system.
+"""Fuzzy inference speed: armbench against scikit-fuzzy, on the paper's 5x5 K1 system, and
+the exact fuzzy loop before and after the max-min fast path.
 
-Run: ``python benchmarks/bench_fuzzy.py``.  Prints evaluations per second and the
-ratio to scikit-fuzzy's ``ControlSystemSimulation.compute()`` per point, at batch 1,
-100 and 10,000.  Timings, not assertions: nothing here is a test.
+Run: ``python benchmarks/bench_fuzzy.py`` (``--quick`` for shorter loop runs).  Prints
+
+* evaluations per second and the ratio to scikit-fuzzy's
+  ``ControlSystemSimulation.compute()`` per point, at batch 1, 100 and 10,000, for the
+  fast path (what ``FIS.evaluate`` runs for a max-min system) and the general kernel
+  (``path="general"``, the inference before the fast path);
+* the time per inference on a closed-loop trajectory (inputs that change slowly, as in
+  the loop) and on random inputs, fast path and general kernel;
+* plant-steps per second of the exact fuzzy loop (``FuzzyGainScheduler()``, RK4 at
+  6.25e-5 s, no halving check, the paper's arm and scenario) at B = 1 and B = 100, with
+  the general law (the loop before the fast path: the same code, unchanged) and the fast
+  law, run alternately, best of three each.
+
+Timings, not assertions: nothing here is a test.
 """
 
 from __future__ import annotations
@@ -14,10 +26,13 @@ from pathlib import Path
 import numpy as np
 from skfuzzy import control as ctrl
 
-from armbench.controllers.fuzzy import paper_systems
+import armbench as ab
+from armbench.controllers.fuzzy import FuzzyGainScheduler, paper_systems
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from helpers import skfuzzy_system  # noqa: E402  (the same rebuild the tests check)
+
+STEP = 6.25e-5
 
 
 def best_of(f, reps=3):
@@ -29,9 +44,15 @@ def best_of(f, reps=3):
     return best
 
 
-def main():
-    fis = paper_systems()[0]
-    rng = np.random.default_rng(0)
+class GeneralLaw(FuzzyGainScheduler):
+    """The exact fuzzy controller on the general kernel: the law as it was before the
+    fast path (:func:`armbench.controllers.fuzzy.law.fuzzy_law`, unchanged)."""
+
+    def compiled(self):
+        return self._general_law(1.0 if self.schedule_on == "error" else 0.0)
+
+
+def skfuzzy_rows(fis, rng):
     system = skfuzzy_system(fis)
     # no result cache: each point is computed (skfuzzy caches repeated inputs by default)
     sim = ctrl.ControlSystemSimulation(system, cache=False)
@@ -53,19 +74,71 @@ def main():
     print(f"skfuzzy compute(), a new simulation object per point: {t_fresh * 1e3:.2f} ms per point")
     for batch in (1, 100, 10_000):
         x = rng.uniform([-1.4, -250], [1.4, 250], (batch, 2))
-        fis.evaluate(x)  # compile / warm
         reps = max(1, 20_000 // batch)
-        t = best_of(lambda x=x, reps=reps: [fis.evaluate(x) for _ in range(reps)]) / (reps * batch)
-        line = f"armbench batch {batch:>6}: {1 / t:>12,.0f} evals/s, {t_sk / t:>10,.0f}x compute()"
+        line = f"armbench batch {batch:>6}:"
+        for path in ("auto", "general"):
+            fis.evaluate(x, path=path)  # compile / warm
+            t = best_of(lambda x=x, reps=reps, path=path:
+                        [fis.evaluate(x, path=path) for _ in range(reps)]) / (reps * batch)
+            name = "fast path" if path == "auto" else "general"
+            line += f"  {name} {1 / t:>11,.0f} evals/s ({t_sk / t:>8,.0f}x compute())"
         if batch <= 100:
             sim_arr = ctrl.ControlSystemSimulation(system, clip_to_bounds=True, cache=False)
             try:
                 sim_arr.input["q1"], sim_arr.input["q1dot"] = x[:, 0], x[:, 1]
                 ta = best_of(sim_arr.compute, reps=1) / batch
-                line += f", {ta / t:>8,.0f}x skfuzzy array mode"
+                line += f", skfuzzy array mode {ta * 1e6:,.0f} us per point"
             except Exception as exc:  # array mode is not available in every version
                 line += f" (skfuzzy array mode failed: {type(exc).__name__})"
         print(line)
+
+
+def inference_rows(rng):
+    """Time per inference, both systems, on the loop's own inputs and on random ones."""
+    run = ab.simulate(ab.TwoLinkArm(), FuzzyGainScheduler(), t_final=15,
+                      integrator=ab.RK4(STEP, check=False), record_dt=STEP * 4)
+    for name, cols in (("trajectory", None), ("random", True)):
+        line = f"time per inference, {name} inputs:"
+        for i, fis in enumerate(paper_systems()):
+            x = np.ascontiguousarray(run.x[:, 2 * i:2 * i + 2])
+            if cols:
+                x = rng.uniform([-1.6, -320], [1.6, 320], x.shape)
+            for path in ("auto", "general"):
+                fis.evaluate(x[:10], path=path)
+                t = best_of(lambda x=x, path=path, fis=fis: fis.evaluate(x, path=path), 5) / x.shape[0]
+                line += f"  {fis.name} {'fast' if path == 'auto' else 'general'} {t * 1e9:.0f} ns"
+        print(line)
+
+
+def loop_rate(controller, batch: int, t_final: float) -> float:
+    arm = ab.TwoLinkArm()
+    packed = np.tile(arm.packed, (batch, 1))
+    kw = dict(integrator=ab.RK4(STEP, check=False), record_dt=0.05)
+    ab.simulate_batch(packed[:1], controller, t_final=0.05, **kw)     # compile / warm
+    t0 = time.perf_counter()
+    ab.simulate_batch(packed, controller, t_final=t_final, **kw)
+    return batch * round(t_final / STEP) / (time.perf_counter() - t0)
+
+
+def loop_rows(quick: bool):
+    laws = {"general law (before)": GeneralLaw(), "fast path (after)": FuzzyGainScheduler()}
+    assert laws["fast path (after)"].fast_path
+    for batch, t_final in ((1, 3.0 if quick else 15.0), (100, 0.15 if quick else 0.6)):
+        best = dict.fromkeys(laws, 0.0)
+        for _ in range(3):                      # alternately: the machine's speed drifts
+            for name, c in laws.items():
+                best[name] = max(best[name], loop_rate(c, batch, t_final))
+        before, after = best.values()
+        print(f"exact fuzzy loop, B = {batch:>3}: " +
+              ", ".join(f"{n} {v:,.0f} plant-steps/s" for n, v in best.items()) +
+              f", ratio {after / before:.1f}x")
+
+
+def main():
+    rng = np.random.default_rng(0)
+    skfuzzy_rows(paper_systems()[0], rng)
+    inference_rows(rng)
+    loop_rows("--quick" in sys.argv)
 
 
 if __name__ == "__main__":

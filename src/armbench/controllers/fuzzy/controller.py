@@ -34,11 +34,11 @@ class FuzzyGainScheduler(CompiledController):
     inference:
         ``"exact"`` (default): full Mamdani inference at every call (on the max-min fast
         path, :mod:`~armbench.controllers.fuzzy.fast`, where every system allows it:
-        :attr:`fast_path`).  ``"table"``: each
-        scheduler tabulated on ``table_points`` per input and interpolated
-        (:mod:`~armbench.controllers.fuzzy.table`; two systems of two inputs only),
-        the fuzzy loop about 25 times faster; :meth:`accuracy` gives each table's measured
-        deviation.
+        :attr:`fast_path`).  ``"table"``: each scheduler tabulated on ``table_points``
+        per input and interpolated (:mod:`~armbench.controllers.fuzzy.table`; two
+        systems of two inputs only), the fuzzy loop about 4 times faster than the fast
+        path for one arm and 10 times for 25 arms or more; :meth:`accuracy` gives each
+        table's measured deviation.
     """
 
     n_states = 0
@@ -88,17 +88,19 @@ class FuzzyGainScheduler(CompiledController):
                                             ("table1", t1.size), ("table2", t2.size)), n_q=2)
             return
         self.tables = ()
-        if all(s.fast_path for s in systems):
-            self._law = self._fast_law(on)
-            return
-        parts = [np.array([on, float(len(systems))])]
-        for s in systems:
+        fast = all(s.fast_path for s in systems)
+        self._law = self._fast_law(on) if fast else self._general_law(on)
+
+    def _general_law(self, on: float) -> CompiledLaw:
+        """The law on the general kernel (:func:`.law.fuzzy_law`)."""
+        parts = [np.array([on, float(len(self.systems))])]
+        for s in self.systems:
             parts += [np.array([float(s.packed.size)]), s.packed]
         lay = [("schedule_on", 1), ("n_systems", 1)]
-        for i, sy in enumerate(systems):
+        for i, sy in enumerate(self.systems):
             lay += [(f"system{i + 1}_size", 1), (f"system{i + 1}", sy.packed.size)]
-        self._law = CompiledLaw(fuzzy_law, np.concatenate(parts), n_states=0, n_signals=3,
-                                layout=tuple(lay), n_q=2)
+        return CompiledLaw(fuzzy_law, np.concatenate(parts), n_states=0, n_signals=3,
+                           layout=tuple(lay), n_q=2)
 
     def _fast_law(self, on: float) -> CompiledLaw:
         """The law on the max-min fast path (:func:`.law.fuzzy_fast_law`)."""

@@ -5,7 +5,10 @@ On an interval between two breakpoints of an output, each fired set is ``min(lev
 line)``.  The aggregate, their maximum, is split where a set meets its level and where
 the largest set changes (the crossing of two lines); on each piece it is one line, whose
 area ``(b - a)(fa + fb)/2`` and moment ``(b - a)(fa (2a + b) + fb (a + 2b))/6`` are exact.
-One set (:func:`_one`) and two (:func:`_two`) have straight-line code; more go through
+One set (:func:`_one`) and two (:func:`_two`) have straight-line code: two sets of which
+one does not rise and the other does not fall (neighbouring triangles, the usual case)
+cross at most once, found in closed form (:func:`_apart`); two rising or falling together
+are split at their clip points and crossings (:func:`_same`).  More sets go through
 :func:`_many`, which walks the envelope from the left end (:func:`_envelope`).
 """
 
@@ -52,8 +55,42 @@ def _max2(ya, yb, f1a, f1b, f2a, f2b):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _apart(y0, y1, vaa, vba, la, vab, vbb, lb):
+    """:func:`_two` where set ``a`` does not rise and set ``b`` does not fall: ``a`` is the
+    larger up to one crossing, ``b`` after it."""
+    faa = min(la, vaa)
+    fab = min(lb, vab)
+    if faa <= fab:
+        return _one(y0, y1, vab, vbb, lb)
+    if min(la, vba) >= min(lb, vbb):
+        return _one(y0, y1, vaa, vba, la)
+    da = vba - vaa
+    db = vbb - vab
+    tc = (vaa - vab) / (db - da)        # where the lines cross, unless a level is lower
+    hc = vaa + da * tc
+    if hc > la or hc > lb:
+        tc = (la - vab) / db if la <= lb else (lb - vaa) / da
+    tc = min(max(tc, 0.0), 1.0)
+    yc = y0 + (y1 - y0) * tc
+    a1, m1 = _one(y0, yc, vaa, vaa + da * tc, la)
+    a2, m2 = _one(yc, y1, vab + db * tc, vbb, lb)
+    return a1 + a2, m1 + m2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _two(y0, y1, va1, vb1, l1, va2, vb2, l2):
     """Area and moment of ``max(min(l1, line1), min(l2, line2))`` on ``[y0, y1]``."""
+    if vb1 <= va1 and vb2 >= va2:
+        return _apart(y0, y1, va1, vb1, l1, va2, vb2, l2)
+    if vb2 <= va2 and vb1 >= va1:
+        return _apart(y0, y1, va2, vb2, l2, va1, vb1, l1)
+    return _same(y0, y1, va1, vb1, l1, va2, vb2, l2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _same(y0, y1, va1, vb1, l1, va2, vb2, l2):
+    """:func:`_two` of two sets rising (or falling) together: split where each line meets
+    its level, then the larger of two lines on each piece."""
     t1 = (l1 - va1) / (vb1 - va1) if (va1 - l1) * (vb1 - l1) < 0.0 else 1.0
     t2 = (l2 - va2) / (vb2 - va2) if (va2 - l2) * (vb2 - l2) < 0.0 else 1.0
     if t2 < t1:

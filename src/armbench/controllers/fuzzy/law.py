@@ -58,7 +58,8 @@ def fuzzy_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # no allocation: no reference counting
 def fuzzy_fast_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
-    """:func:`fuzzy_law` with the fast path's inference (:func:`.fast.fast_eval`)."""
+    """:func:`fuzzy_law` with the fast path's inference (:func:`.fast.fast_eval`, one call
+    per system: measured faster than one call looping over both)."""
     on_error = p[0] > 0.5
     s = stack_empty(4)
     k = stack_empty(2)
