@@ -121,7 +121,8 @@ def _mu(sh, y):
 
 def quad_centroid(fis: FIS, x, o: int) -> float:
     """The centroid of output ``o`` at input ``x`` by adaptive quadrature between every
-    breakpoint (vertices, clip points, crossings of clipped sets), written independently
+    breakpoint (vertices, clip points, crossings of clipped sets, so that the integrand
+    is linear between two and the quadrature exact), written independently
     of the engine: the firing strengths from :meth:`FIS.activations`, then
     ``max_k min(level_k, mu_k)`` integrated by scipy; ``nan`` where no rule fires."""
     v = fis.outputs[o]
@@ -147,10 +148,24 @@ def quad_centroid(fis: FIS, x, o: int) -> float:
         if d > c:
             pts.add(d - lev * (d - c))
     pts = sorted(q for q in pts if lo <= q <= hi)
-    fine = []                     # crossings of two sets: where g - each set changes sign
+    # on each piece every clipped set is one line (read off inside the piece, so that a
+    # vertical edge at its end does not matter); add where two of those lines cross
+    fine = set(pts)
     for s, t in zip(pts[:-1], pts[1:], strict=True):
-        fine += list(np.linspace(s, t, 9)[:-1])
-    pts = sorted(set(fine) | {hi})
+        y1, y2 = s + (t - s) / 3, s + 2 * (t - s) / 3
+        lines = []
+        for sh, lev in terms:
+            f1, f2 = min(lev, _mu(sh, y1)), min(lev, _mu(sh, y2))
+            slope = (f2 - f1) / (y2 - y1)
+            lines.append((f1 - slope * (y1 - s), slope))       # value at s, slope
+        for i in range(len(lines)):
+            for j in range(i + 1, len(lines)):
+                (v1, k1), (v2, k2) = lines[i], lines[j]
+                if k1 != k2:
+                    y = s + (v2 - v1) / (k1 - k2)
+                    if s < y < t:
+                        fine.add(y)
+    pts = sorted(fine)
     area = mom = 0.0
     for s, t in zip(pts[:-1], pts[1:], strict=True):
         area += quad(g, s, t, epsabs=0.0, epsrel=1e-12, limit=200)[0]
