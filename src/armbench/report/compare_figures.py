@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..results import Result, Status  # noqa: E402
+from .figure_pool import draw  # noqa: E402
 
 __all__ = ["channel_names", "diverged_text", "write_comparison_figures"]
 
@@ -130,17 +132,23 @@ def _best_source(results: dict[str, Result]) -> Result:
     return max(results.values(), key=lambda r: int(np.isfinite(np.asarray(r.d, float)).sum()))
 
 
-def _save(fig, folder: Path, subdir: str, stem: str, caption: str, out: list) -> None:
-    fig.tight_layout()
-    fig.savefig(folder / subdir / f"{stem}.png", dpi=100)
-    plt.close(fig)
+def _saved(build, folder: Path, subdir: str, stem: str, caption: str, out: list,
+           jobs: list) -> None:
+    """Queue ``build()``'s figure for ``folder/subdir/stem.png`` (drawn by :func:`.figure_pool.draw`)."""
+    def make():
+        fig = build()
+        fig.tight_layout()
+        return fig
+    jobs.append((make, ((folder / subdir / f"{stem}.png", {"dpi": 100}),)))
     out.append((f"{subdir}/{stem}.png", caption))
 
 
 def write_comparison_figures(folder: Path, results: dict[str, Result],
                              subdir: str = "figures") -> list[tuple[str, str]]:
-    """Write the figures into ``folder/subdir``; ``(path relative to folder, caption)`` each."""
+    """Write the figures into ``folder/subdir`` (on every core: :mod:`.figure_pool`);
+    ``(path relative to folder, caption)`` each."""
     out: list[tuple[str, str]] = []
+    jobs: list = []
     if not results:
         return out
     folder = Path(folder)
@@ -152,39 +160,42 @@ def write_comparison_figures(folder: Path, results: dict[str, Result],
     shade, note = ("; shaded: disturbance on", " (shaded: disturbance on)") if on else ("", "")
     pos = list(range(0, len(states), 2))
     if pos:
-        fig = _overlay(results, colors, pos, lambda r, i: r.x[:, i], [states[i] for i in pos],
-                       "Joint positions and their reference", ref=lambda i: first.x_d[:, i])
-        _save(fig, folder, subdir, "positions", "Joint positions, one panel per joint, and the "
-              f"reference (dashed{shade})", out)
+        _saved(partial(_overlay, results, colors, pos, lambda r, i: r.x[:, i],
+                       [states[i] for i in pos], "Joint positions and their reference",
+                       ref=lambda i: first.x_d[:, i]),
+               folder, subdir, "positions", "Joint positions, one panel per joint, and the "
+               f"reference (dashed{shade})", out, jobs)
     if states:
         err = [f"e({s})" for s in states]
-        fig = _overlay(results, colors, list(range(len(states))), lambda r, i: r.x[:, i] -
-                       r.x_d[:, i], err, "Tracking errors e = x - x_d",
-                       cols=2 if len(states) > 1 else 1)
-        _save(fig, folder, subdir, "errors", "Tracking errors e = x - x_d, one panel per state"
-              + note, out)
+        _saved(partial(_overlay, results, colors, list(range(len(states))),
+                       lambda r, i: r.x[:, i] - r.x_d[:, i], err, "Tracking errors e = x - x_d",
+                       cols=2 if len(states) > 1 else 1),
+               folder, subdir, "errors", "Tracking errors e = x - x_d, one panel per state"
+               + note, out, jobs)
     if inputs:
-        fig = _overlay(results, colors, list(range(len(inputs))), lambda r, j: r.u[:, j],
-                       inputs, "Control inputs")
-        _save(fig, folder, subdir, "inputs", "Control inputs, one panel per input"
-              + note, out)
+        _saved(partial(_overlay, results, colors, list(range(len(inputs))), lambda r, j: r.u[:, j],
+                       inputs, "Control inputs"),
+               folder, subdir, "inputs", "Control inputs, one panel per input" + note, out, jobs)
     src = _best_source(results)
     if inputs and _span(src) is not None:
-        fig, axes = _grid(len(inputs), "Disturbance", src)
-        for j, ax in enumerate(axes):
-            ax.plot(src.t, src.d[:, j], color="k", lw=1.0)
-            _ylim(ax, [np.asarray(src.d[:, j], dtype=float)])
-            ax.set_ylabel(f"d on {inputs[j]}")
-        _save(fig, folder, subdir, "disturbance", "Disturbance on each input (shaded: non-zero)",
-              out)
+        def disturbance():
+            fig, axes = _grid(len(inputs), "Disturbance", src)
+            for j, ax in enumerate(axes):
+                ax.plot(src.t, src.d[:, j], color="k", lw=1.0)
+                _ylim(ax, [np.asarray(src.d[:, j], dtype=float)])
+                ax.set_ylabel(f"d on {inputs[j]}")
+            return fig
+        _saved(disturbance, folder, subdir, "disturbance",
+               "Disturbance on each input (shaded: non-zero)", out, jobs)
     taken = {"positions", "errors", "inputs", "disturbance"}
     for name, r in results.items():
         if not r.signals:
             continue
         keys = list(r.signals)
-        fig = _overlay({name: r}, colors, keys, lambda r, k: r.signals[k], keys,
-                       f"Signals recorded by {name}")
-        _save(fig, folder, subdir, "signals_" + slug(name, taken),
-              f"Signals recorded by the controller {name}", out)
+        _saved(partial(_overlay, {name: r}, colors, keys, lambda r, k: r.signals[k], keys,
+                       f"Signals recorded by {name}"),
+               folder, subdir, "signals_" + slug(name, taken),
+               f"Signals recorded by the controller {name}", out, jobs)
+    draw(jobs)
     return out
 

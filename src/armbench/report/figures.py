@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from textwrap import fill
 
@@ -13,6 +15,7 @@ import numpy as np  # noqa: E402
 
 from ..results import Result, Status  # noqa: E402
 from ..studies.paper_features import SETTLE_BAND  # noqa: E402
+from .figure_pool import draw  # noqa: E402
 
 __all__ = ["FIGURES", "mark_clipped", "write_figures"]
 
@@ -247,52 +250,65 @@ def _transient(runs: dict[str, Result]):
     return fig
 
 
-def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
-                  fuzzy_name: str | None = "fuzzy",
-                  transient: dict[str, Result] | None = None) -> list[Path]:
-    """Write every figure as PNG and SVG into ``folder``; returns the PNG paths.
-    ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
-    ``transient``: the runs from off the reference (none: no transient figure)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    first = next(iter(results.values()))
-    figs = {}
+def _disturbance(first: Result):
+    """Fig. 4: the disturbance, whole and zoomed on its onset."""
     fig, a, b, _ = _two_panel(FIGURES["fig04_disturbance"], "torque (N*m)", first)
     for j, c in enumerate(("#9467bd", "#8c564b")):
         for ax in (a, b):
             ax.plot(first.t, first.d[:, j], color=c, lw=0.9, label=f"d{j + 1}")
     a.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
-    figs["fig04_disturbance"] = fig
+    return fig
+
+
+def _gains(fz: Result):
+    """Fig. 5: the scheduled gains K1, K3."""
+    fig, a, b, _ = _two_panel(FIGURES["fig05_fuzzy_gains"], "gain (N*m/rad)", fz)
+    for nm, c in (("K1", "#d62728"), ("K3", "#ff7f0e")):
+        for ax in (a, b):
+            ax.plot(fz.t, fz.signals[nm], color=c, lw=1.0, label=nm)
+    a.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+#: The order in which :func:`write_figures` lists the figures it wrote.
+_ORDER = ["fig04_disturbance", "fig05_fuzzy_gains", *[f"fig{6 + i:02d}_x{i + 1}" for i in range(4)],
+          *[f"fig{10 + i:02d}_e{i + 1}" for i in range(4)], "fig14_u1", "fig15_u2", "fig_surfaces",
+          "fig02_03_membership", "fig_transient"]
+
+
+def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
+                  fuzzy_name: str | None = "fuzzy",
+                  transient: dict[str, Result] | None = None) -> list[Path]:
+    """Write every figure as PNG and SVG into ``folder`` (on every core:
+    :mod:`.figure_pool`); returns the PNG paths.
+    ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
+    ``transient``: the runs from off the reference (none: no transient figure)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    first = next(iter(results.values()))
+    figs: dict[str, Callable[[], object]] = {}
+    if fuzzy_ctrl is not None and len(fuzzy_ctrl.systems) == 2:       # the slowest first
+        figs["fig_surfaces"] = partial(_surfaces, fuzzy_ctrl)
     fz = None if fuzzy_name is None else results.get(fuzzy_name)
+    if fuzzy_ctrl is not None:
+        figs["fig02_03_membership"] = partial(_membership, fuzzy_ctrl, fz)
+    figs["fig04_disturbance"] = partial(_disturbance, first)
     if fz is not None and "K1" in fz.signals:
-        fig, a, b, _ = _two_panel(FIGURES["fig05_fuzzy_gains"], "gain (N*m/rad)", fz)
-        for nm, c in (("K1", "#d62728"), ("K3", "#ff7f0e")):
-            for ax in (a, b):
-                ax.plot(fz.t, fz.signals[nm], color=c, lw=1.0, label=nm)
-        a.legend(fontsize=8, loc="upper right")
-        fig.tight_layout()
-        figs["fig05_fuzzy_gains"] = fig
+        figs["fig05_fuzzy_gains"] = partial(_gains, fz)
     for i, (nm, unit) in enumerate(STATE):
-        figs[f"fig{6 + i:02d}_x{i + 1}"] = _series(
-            results, lambda r, i=i: r.x[:, i], FIGURES[f"fig{6 + i:02d}_x{i + 1}"],
+        figs[f"fig{6 + i:02d}_x{i + 1}"] = partial(
+            _series, results, lambda r, i=i: r.x[:, i], FIGURES[f"fig{6 + i:02d}_x{i + 1}"],
             f"{nm} ({unit})", ref=(first.t, first.x_d[:, i]))
-        figs[f"fig{10 + i:02d}_e{i + 1}"] = _series(
-            results, lambda r, i=i: r.e[:, i], FIGURES[f"fig{10 + i:02d}_e{i + 1}"],
+        figs[f"fig{10 + i:02d}_e{i + 1}"] = partial(
+            _series, results, lambda r, i=i: r.e[:, i], FIGURES[f"fig{10 + i:02d}_e{i + 1}"],
             f"e{i + 1} ({unit})")
     for j in range(2):
-        figs[f"fig{14 + j}_u{j + 1}"] = _series(
-            results, lambda r, j=j: r.u[:, j], FIGURES[f"fig{14 + j}_u{j + 1}"], f"u{j + 1} (N*m)")
-    if fuzzy_ctrl is not None and len(fuzzy_ctrl.systems) == 2:
-        figs["fig_surfaces"] = _surfaces(fuzzy_ctrl)
-    if fuzzy_ctrl is not None:
-        figs["fig02_03_membership"] = _membership(fuzzy_ctrl, fz)
+        figs[f"fig{14 + j}_u{j + 1}"] = partial(
+            _series, results, lambda r, j=j: r.u[:, j], FIGURES[f"fig{14 + j}_u{j + 1}"],
+            f"u{j + 1} (N*m)")
     if transient:
-        figs["fig_transient"] = _transient(transient)
-    paths = []
-    for stem, fig in figs.items():
-        png = folder / f"{stem}.png"
-        fig.savefig(png, dpi=110)
-        fig.savefig(folder / f"{stem}.svg")
-        plt.close(fig)
-        paths.append(png)
-    return paths
+        figs["fig_transient"] = partial(_transient, transient)
+    draw([(build, ((folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})))
+          for stem, build in figs.items()])
+    return sorted((folder / f"{stem}.png" for stem in figs), key=lambda p: _ORDER.index(p.stem))

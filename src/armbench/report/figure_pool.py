@@ -1,0 +1,61 @@
+"""Figures drawn on every core.
+
+matplotlib draws one figure on one core, and a report's figures are independent, so
+:func:`draw` builds and saves each in a worker process forked from this one (which
+holds the results and has matplotlib loaded: nothing is pickled but the paths that
+come back).  Where forking is not available, or there is one core or one figure, it
+draws them here, in order.  The files are the same either way.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+__all__ = ["Job", "draw"]
+
+#: ``(build, saves)``: ``build()`` returns a matplotlib figure, which is saved to each
+#: ``(path, savefig keyword arguments)`` of ``saves``, then closed.
+Job = tuple[Callable[[], object], Sequence[tuple[Path, dict]]]
+
+_JOBS: list[Job] = []          # what the forked workers draw (inherited, not pickled)
+
+
+def _one(i: int) -> int:
+    import matplotlib.pyplot as plt
+
+    build, saves = _JOBS[i]
+    fig = build()
+    try:
+        for path, kw in saves:
+            fig.savefig(path, **kw)
+    finally:
+        plt.close(fig)
+    return i
+
+
+def _cores() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
+    """Build and save every job's figure (see the module docstring); ``workers``: at most
+    this many processes (default: the cores)."""
+    import multiprocessing as mp
+
+    global _JOBS
+    n = min(len(jobs), workers if workers is not None else _cores())
+    _JOBS = list(jobs)
+    try:
+        if n <= 1 or "fork" not in mp.get_all_start_methods():
+            for i in range(len(_JOBS)):
+                _one(i)
+            return
+        with mp.get_context("fork").Pool(n) as pool:
+            for _ in pool.imap_unordered(_one, range(len(_JOBS))):
+                pass
+    finally:
+        _JOBS = []
