@@ -7,13 +7,22 @@ the controllers over worker processes (each writes what it compiles to numba's c
 then loads them all in this process: processes the study forks afterwards inherit
 them.  ``on_progress(done, total, what)`` says what is compiling and how much remains.
 Where the kernels are already cached it costs a fraction of a second per controller.
+
+Once a set of controllers has been warmed, a mark in numba's cache folder (which is
+named by a hash of armbench's kernel sources, so an edited kernel starts a fresh one)
+says so, and the next warm-up of the same set only loads its kernels here.  Were the
+cache emptied behind the mark's back, the loads would compile here instead, one by one:
+slower, never wrong.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 __all__ = ["Item", "items_for", "warm"]
 
@@ -67,7 +76,8 @@ def warm(items: list[Item], processes: int | None = None,
         return {}
     procs = processes if processes is not None else min(len(items), _cores())
     took: dict[str, float] = {}
-    if procs > 1 and "fork" in _methods():
+    mark = _mark(items)
+    if procs > 1 and "fork" in _methods() and not (mark is not None and mark.exists()):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -83,8 +93,27 @@ def warm(items: list[Item], processes: int | None = None,
         say(k, total, f"loading {it[2]}")
         took.setdefault(it[2], 0.0)
         touch(it)
+    if mark is not None:
+        try:
+            mark.parent.mkdir(parents=True, exist_ok=True)
+            mark.touch()
+        except OSError:
+            pass
     say(total, total, "kernels ready")
     return took
+
+
+def _mark(items: list[Item]) -> Path | None:
+    """The file that says these items' kernels are in numba's cache (``None``: no cache)."""
+    import numba
+
+    if not numba.config.CACHE_DIR:
+        return None
+    import llvmlite.binding as llvm
+
+    what = [numba.__version__, llvm.get_host_cpu_name(), [[i[0], i[1]] for i in items]]
+    key = hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()[:24]
+    return Path(numba.config.CACHE_DIR) / "warm" / key
 
 
 def _cores() -> int:
