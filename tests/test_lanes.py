@@ -23,6 +23,7 @@ ENG = sys.modules["armbench.engine.compiled"]
 
 
 def _both(monkeypatch, *args, **kw):
+    monkeypatch.setattr(ENG, "LANE_MIN_ARMS", 1)     # the lane loop for any number of arms
     out = []
     for lanes in (False, True):
         monkeypatch.setattr(SIM, "LANES", lanes)
@@ -109,6 +110,19 @@ def test_lanes_used_only_where_they_apply():
     p[1, 8] = 0.01                      # tanh friction: the arm-by-arm loop
     assert not lanes_apply(plant, law, CONTINUOUS, p, True)
     assert not lanes_apply(plant, FuzzyGainScheduler().compiled(), CONTINUOUS, p[:1], True)
+
+
+def test_fewer_arms_than_a_vector_run_in_the_arm_loop(monkeypatch):
+    """Below LANE_MIN_ARMS arms the arm loop runs (the same numbers, a cheaper compile);
+    from it on, the lane loop."""
+    used = []
+    real = ENG.lanes_for
+    monkeypatch.setattr(ENG, "lanes_for", lambda *a: used.append(1) or real(*a))
+    for n in (1, ENG.LANE_MIN_ARMS - 1, ENG.LANE_MIN_ARMS):
+        used.clear()
+        SIM.simulate_batch(np.tile(TwoLinkArm().packed, (n, 1)), PID(), t_final=0.01,
+                           integrator=RK4(1e-3, check=False))
+        assert bool(used) == (n >= ENG.LANE_MIN_ARMS), n
 
 
 @pytest.mark.parametrize("name", ["pid", "fuzzy-table"])

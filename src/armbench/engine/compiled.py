@@ -12,11 +12,18 @@ from . import lanes as _lanes
 from . import loop as _loop
 from .specialise import apply_for, lanes_for, loop_for
 
-__all__ = ["LANE_GROUP", "Raw", "run_compiled", "time_law"]
+__all__ = ["LANE_GROUP", "LANE_MIN_ARMS", "Raw", "run_compiled", "time_law"]
 
 #: Arms per call of the lane loop: its buffers (about 0.5 kB per arm) then stay in the
 #: processor's cache.
 LANE_GROUP = 512
+#: Fewer arms than this run in the arm-by-arm loop even where the lane loop applies: the
+#: lanes pay only once a vector (four or eight arms) is full, and measured (PID and the
+#: table fuzzy law on the paper's arm, 1 to 8 arms) the arm loop is as fast or faster
+#: below eight.  The two loops give the same numbers to the last bit, so the choice
+#: changes no result, only which loop is compiled: a single run does not compile the
+#: lane loop, which takes two to three times as long to compile.
+LANE_MIN_ARMS = 8
 
 
 @dataclass
@@ -61,7 +68,8 @@ def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, b
     t_div = np.zeros(nb)
     if z0 is None:
         z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
-    fn = lanes_for(plant, law) if lanes_apply(plant, law, mode, p, lanes) else None
+    use = nb >= LANE_MIN_ARMS and lanes_apply(plant, law, mode, p, lanes)
+    fn = lanes_for(plant, law) if use else None
     if fn is not None:
         # groups of arms small enough for the processor's cache, each run over all steps
         stride = _lanes.lane_offsets(plant.n_params, metrics.shape[1])["LANE_STRIDE"]
