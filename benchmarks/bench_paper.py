@@ -3,16 +3,17 @@ baseline tree of armbench (the code a user has today), as ratios.
 
 Run::
 
-    python benchmarks/bench_paper.py --baseline /path/to/old/src [--repeats 3] [--cold]
+    python benchmarks/bench_paper.py --baseline /path/to/old/src [--repeats 3] [--cold] [--core]
 
 ``--baseline`` is the ``src`` folder of another armbench checkout (e.g. one made with
 ``git worktree add /tmp/old <rev>``); without it only this tree is timed.  Each run is a
 fresh process (``python -m armbench paper``), new and baseline alternating, each with its
 own kernel cache; warm means its cache already holds the kernels (one run first fills it),
 cold means an empty cache (``--cold``: a fresh cache folder per run).  The paper run is
-timed with and without the parts the fair-comparison issue added (the comparison's tuning
-and the paired Monte-Carlo), whose budget is stated.  Loop speeds are plant-steps per second
-at B = 1 (one RK4 step of one arm), best of ``--repeats``.  Timings, not assertions.
+timed as the core study (``--robustness-samples 0 --compare-trials 0``) and as the
+default, which adds the fair comparison's tuning and the paired Monte-Carlo (``--core``:
+the core study only).  Loop speeds are plant-steps per second at B = 1 (one RK4 step of
+one arm), best of ``--repeats``.  Timings, not assertions.
 """
 
 from __future__ import annotations
@@ -83,20 +84,28 @@ def main() -> None:
     ap.add_argument("--baseline", type=Path, help="src folder of the armbench to compare with")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cold", action="store_true", help="also time cold runs (empty caches)")
+    ap.add_argument("--core", action="store_true",
+                    help="time the core study only (no comparison, no Monte-Carlo)")
     a = ap.parse_args()
     trees = {"new": HERE}
     if a.baseline is not None:
         trees["baseline"] = a.baseline.resolve()
     caches = {k: Path(tempfile.mkdtemp(prefix=f"bench-cache-{k}-")) for k in trees}
     res: dict = {k: {} for k in trees}
+    cores = {}
+    for k, src in trees.items():
+        cores[k] = ["--robustness-samples", "0"]
+        if _accepts(src, caches[k], "--compare-trials"):
+            cores[k] += ["--compare-trials", "0"]
     for k, src in trees.items():          # fill each cache once
-        paper_s(src, caches[k], [])
+        paper_s(src, caches[k], cores[k] if a.core else [])
     for _ in range(a.repeats):
         for k, src in trees.items():
-            core = ["--robustness-samples", "0"]
-            if _accepts(src, caches[k], "--compare-trials"):
-                core += ["--compare-trials", "0"]
-            for label, extra in (("paper warm, core study", core), ("paper warm, default", [])):
+            core = cores[k]
+            runs = [("paper warm, core study", core)]
+            if not a.core:
+                runs.append(("paper warm, default", []))
+            for label, extra in runs:
                 res[k].setdefault(label, []).append(paper_s(src, caches[k], extra))
             if a.cold:
                 cold = Path(tempfile.mkdtemp(prefix=f"bench-cold-{k}-"))
