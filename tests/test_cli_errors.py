@@ -156,7 +156,7 @@ def test_paper_maps_controllers_to_the_paper_by_type(tmp_path):
                     'check = false\n[[controllers]]\nname = "fuzzy"\ntype = "pid"\n'
                     '[[controllers]]\nname = "pid"\ntype = "fuzzy"\n')
     code, out, err = cli_main("paper", "--scenario", scen, "--out", tmp_path / "o",
-                              "--robustness-samples", "0", "--no-figures")
+                              "--robustness-samples", "0", "--compare-trials", "0", "--no-figures")
     assert code == 0, err
     doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert doc["paper_roles"] == {"fuzzy": "pid", "pid": "fuzzy"}

@@ -121,12 +121,12 @@ def test_rerun_replaces_the_folder(study, tmp_path):
     (out / "notes.txt").write_text("mine")      # a file put into the results folder
     before = sorted(p.name for p in out.iterdir())
     p = run_cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "0",
-                "--no-figures")
+                "--compare-trials", "0", "--no-figures")
     assert p.returncode == 2 and "holds 'notes.txt', which armbench did not write" in p.stderr
     assert sorted(p.name for p in out.iterdir()) == before
     (out / "notes.txt").unlink()
     p = run_cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "0",
-                "--no-figures")
+                "--compare-trials", "0", "--no-figures")
     assert p.returncode == 0, p.stderr
     assert not (out / "figures").exists()
     assert not list(out.parent.glob(".out.*"))

@@ -201,7 +201,7 @@ def test_paper_with_renamed_controllers(tmp_path):
     scen.write_text(PAPER_RENAMED)
     out = tmp_path / "out"
     code, stdout, err = cli_main("paper", "--scenario", scen, "--out", out,
-                                 "--robustness-samples", "2")
+                                 "--robustness-samples", "2", "--compare-trials", "0")
     assert code == 0, err
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["paper_roles"] == {"fuzzy": "fz", "mpc": "m"}
