@@ -219,6 +219,15 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick):
     return out
 
 
+def _cost_rank(kind: str, ctype: str) -> tuple[int, int]:
+    """Sort key of a run by its expected cost, largest first: the sampled MPCs and the
+    full-length runs under step halving before the short ones and ode4 at 0.01 s."""
+    by_kind = {"mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3, "transient": 4,
+               "simulink": 5}
+    by_type = {"mpc": 0, "ltv_mpc": 0, "offset_free_mpc": 0, "fuzzy": 1}
+    return by_kind.get(kind, 2), by_type.get(ctype, 2)
+
+
 def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
                     seed: int = 0, variants: bool = True, workers: int | None = None,
                     on_step: Callable[[str], None] | None = None) -> PaperStudy:
@@ -235,16 +244,14 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
     tick = on_step or (lambda s: None)
     workers = workers if workers is not None else min(4, os.cpu_count() or 1)
     names = [c.name for c in sc.controllers]
-    main = _run_jobs([(n, "main", n, {}) for n in names], sc, workers, tick)
-    main = {n: main[n] for n in names}
-    st = PaperStudy(sc, main)
-    jobs = []
+    roles, _ = paper_roles(sc)
+    jobs = [(n, "main", n, {}) for n in names]
     if len(sc.x0) == len(TRANSIENT_X0):      # the transient behind fast tracking, overshoot
-        for n in st.roles.values():
+        for n in roles.values():
             jobs.append((("transient", n), "transient", n,
                          {"t_final": min(TRANSIENT_T, sc.t_final), "x0": list(TRANSIENT_X0)}))
     if variants:
-        mpc_name = st.roles.get("mpc")
+        mpc_name = roles.get("mpc")
         if mpc_name is not None:
             base = _ctrl(sc, mpc_name)
             mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
@@ -261,13 +268,23 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
                 jobs.append((("short", n), "short", n, {"t_final": t_short}))
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
             jobs.append((("simulink", n), "simulink", n, {}))
-    # the transient runs are not among the steps the command line counts
-    res = _run_jobs(jobs, sc, workers,
-                    lambda k: None if k[0] == "transient" else tick(f"{k[1]} ({k[0]})"))
+
+    def label(key) -> str | None:
+        """What the command line says when a run is done (the transients it does not count)."""
+        if not isinstance(key, tuple):
+            return key
+        return None if key[0] == "transient" else f"{key[1]} ({key[0]})"
+
+    # every run in one pool, the longest first (the order changes no result)
+    kinds = {c.name: c.type for c in sc.controllers}
+    res = _run_jobs(sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
+                    workers, lambda k: None if label(k) is None else tick(label(k)))
+    st = PaperStudy(sc, {n: res[n] for n in names})
     groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
               "simulink": st.simulink, "transient": st.transient}
     for key, *_ in jobs:
-        groups[key[0]][key[1]] = res[key]
+        if isinstance(key, tuple):
+            groups[key[0]][key[1]] = res[key]
     if variants:
         if robustness_samples > 0 and sc.controllers:
             from .paper_mc import paper_montecarlo
