@@ -22,6 +22,16 @@ Job = tuple[Callable[[], object], Sequence[tuple[Path, dict]]]
 _JOBS: list[Job] = []          # what the forked workers draw (inherited, not pickled)
 
 
+def _worker_signals() -> None:
+    """A worker ends at once on SIGTERM and leaves Ctrl-C to the parent (the parent's own
+    handlers, inherited by the fork, would turn SIGTERM into an exception that a worker
+    waiting on the pool's queue can swallow)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _one(i: int) -> int:
     import matplotlib.pyplot as plt
 
@@ -54,8 +64,17 @@ def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
             for i in range(len(_JOBS)):
                 _one(i)
             return
-        with mp.get_context("fork").Pool(n) as pool:
+        pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
+        done = False
+        try:
             for _ in pool.imap_unordered(_one, range(len(_JOBS))):
                 pass
+            done = True
+        finally:
+            if done:
+                pool.close()             # the workers finish and exit by themselves
+            else:
+                pool.terminate()         # an error, or Ctrl-C: stop them
+            pool.join()
     finally:
         _JOBS = []
