@@ -144,9 +144,11 @@ def _saved(build, folder: Path, subdir: str, stem: str, caption: str, out: list,
 
 
 def write_comparison_figures(folder: Path, results: dict[str, Result],
-                             subdir: str = "figures") -> list[tuple[str, str]]:
+                             subdir: str = "figures", queue: list | None = None
+                             ) -> list[tuple[str, str]]:
     """Write the figures into ``folder/subdir`` (on every core: :mod:`.figure_pool`);
-    ``(path relative to folder, caption)`` each."""
+    ``(path relative to folder, caption)`` each.  ``queue``: a list to append the figures
+    to instead of drawing them."""
     out: list[tuple[str, str]] = []
     jobs: list = []
     if not results:
@@ -196,6 +198,9 @@ def write_comparison_figures(folder: Path, results: dict[str, Result],
                        f"Signals recorded by {name}"),
                folder, subdir, "signals_" + slug(name, taken),
                f"Signals recorded by the controller {name}", out, jobs)
-    draw(jobs)
+    if queue is None:
+        draw(jobs)
+    else:
+        queue.extend(jobs)
     return out
 

@@ -280,11 +280,14 @@ _ORDER = ["fig04_disturbance", "fig05_fuzzy_gains", *[f"fig{6 + i:02d}_x{i + 1}"
 
 def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
                   fuzzy_name: str | None = "fuzzy",
-                  transient: dict[str, Result] | None = None) -> list[Path]:
+                  transient: dict[str, Result] | None = None,
+                  queue: list | None = None) -> list[Path]:
     """Write every figure as PNG and SVG into ``folder`` (on every core:
     :mod:`.figure_pool`); returns the PNG paths.
     ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
-    ``transient``: the runs from off the reference (none: no transient figure)."""
+    ``transient``: the runs from off the reference (none: no transient figure);
+    ``queue``: a list to append the figures to instead of drawing them (for one
+    :func:`.figure_pool.draw` of several sets)."""
     folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs: dict[str, Callable[[], object]] = {}
@@ -309,6 +312,10 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
             f"u{j + 1} (N*m)")
     if transient:
         figs["fig_transient"] = partial(_transient, transient)
-    draw([(build, ((folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})))
-          for stem, build in figs.items()])
+    jobs = [(build, ((folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})))
+            for stem, build in figs.items()]
+    if queue is None:
+        draw(jobs)
+    else:
+        queue.extend(jobs)
     return sorted((folder / f"{stem}.png" for stem in figs), key=lambda p: _ORDER.index(p.stem))

@@ -10,6 +10,7 @@ from ..studies.outputs import atomic_folder, result_record, write_json, write_ti
 from ..studies.paper import MAIN, PAPER_TABLE3, PaperStudy
 from .compare_figures import write_comparison_figures
 from .document import build_blocks
+from .figure_pool import draw
 from .figures import write_figures
 from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
@@ -107,9 +108,11 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             for c in st.scenario.controllers:
                 if c.name == fz_name:
                     fz = c.build()
+            queue: list = []          # both sets in one pool of workers
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
-                                                     transient=st.transient)]
-            compared = write_comparison_figures(stage, st.main, "figures/comparison")
+                                                     transient=st.transient, queue=queue)]
+            compared = write_comparison_figures(stage, st.main, "figures/comparison", queue)
+            draw(queue)
         blocks = build_blocks(st, figures=written, comparison_figures=compared)
         if compare is not None:
             import shutil
