@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 from ._console import UserError, warn
+from ._system import cores
 
 __all__ = ["SCENARIO_HELP", "_check_out_file", "_cores", "_inputs", "_print_notes", "_scenario"]
 
@@ -30,11 +31,7 @@ def _print_notes(notes: list[str]) -> None:
         warn(f"note: {n}")
 
 
-def _cores() -> int:
-    """Cores this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
+_cores = cores      # (the name the commands import)
 
 
 def _check_out_file(path: Path, kind: str) -> None:

@@ -9,9 +9,10 @@ draws them here, in order.  The files are the same either way.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
+from .._system import cores
 
 __all__ = ["Job", "draw"]
 
@@ -45,10 +46,6 @@ def _one(i: int) -> int:
     return i
 
 
-def _cores() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
 
 
 def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
@@ -57,7 +54,7 @@ def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
     import multiprocessing as mp
 
     global _JOBS
-    n = min(len(jobs), workers if workers is not None else _cores())
+    n = min(len(jobs), workers if workers is not None else cores())
     _JOBS = list(jobs)
     try:
         if n <= 1 or "fork" not in mp.get_all_start_methods():

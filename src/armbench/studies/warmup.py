@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from .._system import cores
 
 __all__ = ["Item", "items_for", "warm"]
 
@@ -74,7 +75,7 @@ def warm(items: list[Item], processes: int | None = None,
     total = len(items)
     if not items:
         return {}
-    procs = processes if processes is not None else min(len(items), _cores())
+    procs = processes if processes is not None else min(len(items), cores())
     took: dict[str, float] = {}
     mark = _mark(items)
     if procs > 1 and "fork" in _methods() and not (mark is not None and mark.exists()):
@@ -116,10 +117,6 @@ def _mark(items: list[Item]) -> Path | None:
     return Path(numba.config.CACHE_DIR) / "warm" / key
 
 
-def _cores() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
 
 
 def _methods() -> list[str]:
