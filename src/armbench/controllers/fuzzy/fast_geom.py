@@ -88,6 +88,18 @@ def _two(y0, y1, va1, vb1, l1, va2, vb2, l2):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _upto(t, y0, w, ya, f1a, f2a, l1, va1, d1, l2, va2, d2):
+    """:func:`_same`'s piece from ``ya`` (where the clipped sets are ``f1a``, ``f2a``) to
+    the fraction ``t`` of the interval: its area and moment, then the new left end and the
+    sets' values there."""
+    yb = y0 + w * t
+    f1b = min(l1, va1 + d1 * t)
+    f2b = min(l2, va2 + d2 * t)
+    a, m = _max2(ya, yb, f1a, f1b, f2a, f2b)
+    return a, m, yb, f1b, f2b
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _same(y0, y1, va1, vb1, l1, va2, vb2, l2):
     """:func:`_two` of two sets rising (or falling) together: split where each line meets
     its level, then the larger of two lines on each piece."""
@@ -104,21 +116,13 @@ def _same(y0, y1, va1, vb1, l1, va2, vb2, l2):
     mom = 0.0
     ya = y0
     if t1 < 1.0:
-        yb = y0 + w * t1
-        f1b = min(l1, va1 + d1 * t1)
-        f2b = min(l2, va2 + d2 * t1)
-        a, m = _max2(ya, yb, f1a, f1b, f2a, f2b)
+        a, m, ya, f1a, f2a = _upto(t1, y0, w, ya, f1a, f2a, l1, va1, d1, l2, va2, d2)
         area += a
         mom += m
-        ya, f1a, f2a = yb, f1b, f2b
         if t2 < 1.0 and t2 > t1:
-            yb = y0 + w * t2
-            f1b = min(l1, va1 + d1 * t2)
-            f2b = min(l2, va2 + d2 * t2)
-            a, m = _max2(ya, yb, f1a, f1b, f2a, f2b)
+            a, m, ya, f1a, f2a = _upto(t2, y0, w, ya, f1a, f2a, l1, va1, d1, l2, va2, d2)
             area += a
             mom += m
-            ya, f1a, f2a = yb, f1b, f2b
     a, m = _max2(ya, y1, f1a, min(l1, vb1), f2a, min(l2, vb2))
     return area + a, mom + m
 
