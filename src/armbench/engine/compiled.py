@@ -73,7 +73,8 @@ def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, b
     if fn is not None:
         # groups of arms small enough for the processor's cache, each run over all steps
         stride = _lanes.lane_offsets(plant.n_params, metrics.shape[1])["LANE_STRIDE"]
-        ws = _lanes.lane_workspace(min(nb, LANE_GROUP), law.n_signals, stride)
+        ws = _lanes.lane_workspace(min(nb, LANE_GROUP), law.n_signals, stride,
+                                   min(dist.shape[0], LANE_GROUP))
         ir = nr
         for g in range(0, nb, LANE_GROUP):
             sl = slice(g, min(nb, g + LANE_GROUP))
@@ -83,7 +84,7 @@ def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, b
                     d_rec[ds], s_rec[sl], metrics[sl], status[sl], t_div[sl], *ws)
     else:
         ws = _loop.workspace(nb, law.n_states, law.n_signals, p.shape[1], plant.n_q, nu,
-                             plant.n_work)
+                             plant.n_work, dist.shape[0])
         ir = loop_for(plant, law)(law.params, law.n_states, law.n_signals, mode, sps, ts, x0, z0,
                                   p, ref, dist, t0, h, n, rec_every, bound, t_rec, x_rec, xd_rec,
                                   u_rec, d_rec, s_rec, metrics, status, t_div, ws)

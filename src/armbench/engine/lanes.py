@@ -30,8 +30,7 @@ import math
 
 import numpy as np
 
-from ..signals.program import signal_eval
-from .loop import DIVERGED, OK, ref_state
+from .loop import DIVERGED, OK, ref_state, step_signals, step_times
 
 #: State rows per arm: x (4) and a law state of up to 4.
 LANE_ROWS = 8
@@ -62,12 +61,14 @@ def lane_offsets(n_params: int, n_metrics: int) -> dict[str, int]:
     return out
 
 
-def lane_workspace(nb: int, nsig: int, stride: int) -> tuple:
-    """The buffers :func:`run_lanes` works on, for ``nb`` arms."""
+def lane_workspace(nb: int, nsig: int, stride: int, nd: int = 1) -> tuple:
+    """The buffers :func:`run_lanes` works on, for ``nb`` arms and ``nd`` disturbance
+    programs (1: shared, or one per arm)."""
     z = np.zeros
     nblk = -(-nb // LB)
     return (z(nblk * stride), np.zeros(nb, np.int64),
-            z(4), z(4), z(4), z(2), z(2), z(2), z(2), z(2), z(2), z(4), z(4), z(2), z(4), z(max(nsig, 1)))
+            z(4), z(4), z(4), z(2), z(2), z(2), z(2), z(2), z(2), z(4), z(4), z(2), z(4),
+            z(max(nsig, 1)), z((nd, 3, 2)), z(2))
 
 
 def at(b, row):
@@ -178,7 +179,8 @@ def lane_step(exact, cp, h, t, tn, x, z, c, s, out0, dist, refs, par, bound, nz)
 
 def run_lanes(cp, nz, nsig, x0, z0, p, ref, dist, t0, h, n_steps, rec_every, bound,
                        t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div,
-                       W, FL, xd0, xd1, xd2, ad0, ad1, ad2, v, dv, dd, xa, za, u, zo, sg):
+                       W, FL, xd0, xd1, xd2, ad0, ad1, ad2, v, dv, dd, xa, za, u, zo, sg,
+                       dg, dvd):
     """:func:`run_batch_template` for a continuous law with a scalar form (same arguments
     less the law id and the mode, and the buffers of :func:`lane_workspace` in place of
     ``ws``: as separate arguments, each declared free of aliasing); the plant's friction
@@ -196,49 +198,27 @@ def run_lanes(cp, nz, nsig, x0, z0, p, ref, dist, t0, h, n_steps, rec_every, bou
         t_div[b] = math.nan
         for c in range(N_METRICS):
             W[at(b, R_MS + c)] = 0.0
-    ref_state(ref, t0, xd2, ad2, v, dv)
-    for b in range(nb):
-        signal_eval(dist[0 if shared_d else b], t0, dd, dv, False)
-        W[at(b, R_D + 4)] = dd[0]
-        W[at(b, R_D + 5)] = dd[1]
     ir = 0
     for k in range(n_steps + 1):
         t = t0 + k * h
         tn = t0 + (k + 1) * h
         last = k == n_steps
         first = k == 0
-        for i in range(4):
-            xd0[i] = xd2[i]
-        for j in range(2):
-            ad0[j] = ad2[j]
-        if not last:
-            ref_state(ref, t + 0.5 * h, xd1, ad1, v, dv)
-            ref_state(ref, tn, xd2, ad2, v, dv)
+        step_signals(k, last, ref, dist, t, h, tn, shared_d, status, xd0, xd1, xd2, ad0, ad1,
+                     ad2, dg, v, dv, dd, dvd)
         rec = (k % rec_every == 0) or last
         w = h if (k > 0 and not last) else 0.5 * h
-        # per arm, before the lanes: the disturbance and the step's sin/cos
-        m0 = m1 = e0 = e1 = 0.0
-        if shared_d and not last:
-            signal_eval(dist[0], t + 0.5 * h, dd, dv, False)
-            m0, m1 = dd[0], dd[1]
-            signal_eval(dist[0], tn, dd, dv, False)
-            e0, e1 = dd[0], dd[1]
+        # per arm, before the lanes: the disturbance at the step's start, middle and end,
+        # and the step's sin/cos
         for b in range(nb):
-            W[at(b, R_D + 0)] = W[at(b, R_D + 4)]
-            W[at(b, R_D + 1)] = W[at(b, R_D + 5)]
-            if not last:
-                if shared_d:
-                    W[at(b, R_D + 2)] = m0
-                    W[at(b, R_D + 3)] = m1
-                    W[at(b, R_D + 4)] = e0
-                    W[at(b, R_D + 5)] = e1
-                elif status[b] == OK:
-                    signal_eval(dist[b], t + 0.5 * h, dd, dv, False)
-                    W[at(b, R_D + 2)] = dd[0]
-                    W[at(b, R_D + 3)] = dd[1]
-                    signal_eval(dist[b], tn, dd, dv, False)
-                    W[at(b, R_D + 4)] = dd[0]
-                    W[at(b, R_D + 5)] = dd[1]
+            if shared_d or status[b] == OK:
+                g = 0 if shared_d else b
+                W[at(b, R_D + 0)] = dg[g, 0, 0]
+                W[at(b, R_D + 1)] = dg[g, 0, 1]
+                W[at(b, R_D + 2)] = dg[g, 1, 0]
+                W[at(b, R_D + 3)] = dg[g, 1, 1]
+                W[at(b, R_D + 4)] = dg[g, 2, 0]
+                W[at(b, R_D + 5)] = dg[g, 2, 1]
             W[at(b, R_CS + 0)] = math.cos(W[at(b, R_Y + 2)])
             W[at(b, R_CS + 1)] = math.sin(W[at(b, R_Y + 2)])
         r00, r01, r02, r03 = xd0[0], xd0[1], xd0[2], xd0[3]
@@ -377,5 +357,5 @@ def run_lanes(cp, nz, nsig, x0, z0, p, ref, dist, t0, h, n_steps, rec_every, bou
 
 
 #: The functions each generated lane module holds, in order.
-LANE_TEMPLATES = (ref_state, at, _u, _add_if, _max_if, _rows4, _rows6, _rows8, lane_stage,
-                  lane_step, run_lanes)
+LANE_TEMPLATES = (ref_state, step_times, step_signals, at, _u, _add_if, _max_if, _rows4, _rows6,
+                  _rows8, lane_stage, lane_step, run_lanes)

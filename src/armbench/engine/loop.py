@@ -102,16 +102,51 @@ def ref_state(ref, t, out, acc, v, dv):
         out[2 * j + 1] = dv[j]
 
 
-def workspace(nb: int, nz: int, nsig: int, npar: int, nq: int, nu: int, nwork: int) -> tuple:
-    """The buffers :func:`run_batch` works on, for ``nb`` arms."""
+def step_times(t, h, tn, m):
+    """The time of a step's start (``m`` 0), middle (1) or end (2)."""
+    if m == 1:
+        return t + 0.5 * h
+    return t if m == 0 else tn
+
+
+def step_signals(k, last, ref, dist, t, h, tn, shared_d, status, xd0, xd1, xd2, ad0, ad1, ad2,
+                 dg, v, dv, dd, dvd):
+    """The reference (``xd*``, ``ad*``) and disturbances (``dg[g, m]``, per program ``g``:
+    one shared, or one per running arm) at step ``k``'s middle and end, and on the first
+    step also its start; a step starts where the previous one ended.  Each signal is
+    evaluated at one place in the loop: every inlined copy costs numba's compiler
+    more than its evaluation costs the loop."""
+    if k > 0:
+        for i in range(NX):
+            xd0[i] = xd2[i]
+        for j in range(NQ):
+            ad0[j] = ad2[j]
+        for g in range(dist.shape[0]):
+            for j in range(NU):
+                dg[g, 0, j] = dg[g, 2, j]
+    for m in range(0 if k == 0 else 1, 1 if last else 3):
+        ts = step_times(t, h, tn, m)
+        ref_state(ref, ts, xd0 if m == 0 else (xd1 if m == 1 else xd2),
+                  ad0 if m == 0 else (ad1 if m == 1 else ad2), v, dv)
+        for g in range(dist.shape[0]):
+            if shared_d or status[g] == OK:
+                signal_eval(dist[g], ts, dd, dvd, False)
+                for j in range(NU):
+                    dg[g, m, j] = dd[j]
+
+
+def workspace(nb: int, nz: int, nsig: int, npar: int, nq: int, nu: int, nwork: int,
+              nd: int = 1) -> tuple:
+    """The buffers :func:`run_batch` works on, for ``nb`` arms and ``nd`` disturbance
+    programs (1: shared, or one per arm)."""
     z = np.zeros
     nx = 2 * nq
     nzb, nsb = max(nz, 1), max(nsig, 1)
-    return (z((nb, nx + nz)), z((nb, nu)), z((nb, nu)), z((nb, nsb)), z((nb, nu)),
+    return (z((nb, nx + nz)), z((nb, nu)), z((nb, nu)), z((nb, nsb)), z((nd, 3, nu)),
             z(nx), z(nzb), z(nx), z(nzb), z(nx), z(nx), z(nx), z(nq), z(nq), z(nq),
             z(nu), z(nu), z(nu), z(nq), z(nq), z(nu),
             z((4, nx + nz)), z(nx), z(nq), z(nu), z(nu), z(nu), z(nzb), z(nsb), z(nx), z(nx),
-            z(npar), z(max(nwork, 1)))
+            z(npar), z(max(nwork, 1)), z(nu))
 
 
 def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps, rec_every,
@@ -130,8 +165,8 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
     nb = x0.shape[0]
     shared_d = dist.shape[0] == 1
     ny = NX + nz if mode == CONTINUOUS else NX
-    (y, uh, up, sh, dend, xa, za, xs, zs, xd0, xd1, xd2, ad0, ad1, ad2, dd0, dd1, dd2,
-     v, dv, dvd, ks, xdt, adt, ddt, u, ua, zo, sg, e, xdot, pb, pw) = ws
+    (y, uh, up, sh, dg, xa, za, xs, zs, xd0, xd1, xd2, ad0, ad1, ad2, dd0, dd1, dd2,
+     v, dv, dvd, ks, xdt, adt, ddt, u, ua, zo, sg, e, xdot, pb, pw, us) = ws
     for b in range(nb):
         for i in range(NX):
             y[b, i] = x0[b, i]
@@ -141,35 +176,19 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
         t_div[b] = math.nan
         for c in range(metrics.shape[1]):
             metrics[b, c] = 0.0
-    dist0 = dist[0]
-    distb = dist0
-    # signals at the end of a step are those at the start of the next one (dend: per arm)
-    ref_state(ref, t0, xd2, ad2, v, dv)
-    if shared_d:
-        signal_eval(dist0, t0, dd2, dvd, False)
-    else:
-        for b in range(nb):
-            signal_eval(dist[b], t0, dd0, dvd, False)
-            for j in range(NU):
-                dend[b, j] = dd0[j]
+    distb = dist[0]
     ir = 0
     for k in range(n_steps + 1):
         t = t0 + k * h
         tn = t0 + (k + 1) * h
         last = k == n_steps
-        for i in range(NX):
-            xd0[i] = xd2[i]
-        for j in range(NQ):
-            ad0[j] = ad2[j]
-        if not last:
-            ref_state(ref, t + 0.5 * h, xd1, ad1, v, dv)
-            ref_state(ref, tn, xd2, ad2, v, dv)
+        step_signals(k, last, ref, dist, t, h, tn, shared_d, status, xd0, xd1, xd2, ad0, ad1,
+                     ad2, dg, v, dv, dd0, dvd)
         if shared_d:
             for j in range(NU):
-                dd0[j] = dd2[j]
-            if not last:
-                signal_eval(dist0, t + 0.5 * h, dd1, dvd, False)
-                signal_eval(dist0, tn, dd2, dvd, False)
+                dd0[j] = dg[0, 0, j]
+                dd1[j] = dg[0, 1, j]
+                dd2[j] = dg[0, 2, j]
         rec = (k % rec_every == 0) or last
         if rec:
             t_rec[ir] = t
@@ -192,12 +211,9 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
             if not shared_d:
                 distb = dist[b]
                 for j in range(NU):
-                    dd0[j] = dend[b, j]
-                if not last:
-                    signal_eval(distb, t + 0.5 * h, dd1, dvd, False)
-                    signal_eval(distb, tn, dd2, dvd, False)
-                    for j in range(NU):
-                        dend[b, j] = dd2[j]
+                    dd0[j] = dg[b, 0, j]
+                    dd1[j] = dg[b, 1, j]
+                    dd2[j] = dg[b, 2, j]
             # output at the major step t
             if mode == CONTINUOUS or sample:
                 _LAW(t, xa, xd0, ad0, dd0, za, cp, ref, distb, u, zo, sg)
@@ -240,34 +256,37 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
                     s_rec[b, ir, c] = sh[b, c]
             if last:
                 continue
-            # --- one RK4 step (stages written out: no helper with array arguments
-            # in the hot loop, which numba's reference counting makes slow) ------
+            # --- one RK4 step, its four stages in one loop: the plant (and the law)
+            # at one place each, since numba's compiler copies a function into every
+            # place it is called (no helper with array arguments in the hot loop,
+            # which numba's reference counting makes slow) ---------------------------
             aux = _AUX0(xa)
-            _XDOT(xa, aux, ua, dd0, pb, pw, xdot)
-            for i in range(NX):
-                ks[0, i] = xdot[i]
-            for s in range(3):
-                frac = 0.5 if s < 2 else 1.0
+            for s in range(4):
+                frac = 0.5 if s < 3 else 1.0
                 for i in range(NX):
-                    xs[i] = xa[i] + frac * h * ks[s, i]
-                    xdt[i] = xd1[i] if s < 2 else xd2[i]
-                for j in range(NQ):
-                    adt[j] = ad1[j] if s < 2 else ad2[j]
+                    xs[i] = xa[i] if s == 0 else xa[i] + frac * h * ks[s - 1, i]
                 for j in range(NU):
-                    ddt[j] = dd1[j] if s < 2 else dd2[j]
-                auxs = _AUXS(aux, xa, xs)
-                if mode == CONTINUOUS:
+                    ddt[j] = dd0[j] if s == 0 else (dd1[j] if s < 3 else dd2[j])
+                auxs = aux if s == 0 else _AUXS(aux, xa, xs)
+                if mode == CONTINUOUS and s > 0:
+                    for i in range(NX):
+                        xdt[i] = xd1[i] if s < 3 else xd2[i]
+                    for j in range(NQ):
+                        adt[j] = ad1[j] if s < 3 else ad2[j]
                     for c in range(nz):
-                        zs[c] = za[c] + frac * h * ks[s, NX + c]
-                    _LAW(t + 0.5 * h if s < 2 else tn, xs, xdt, adt, ddt, zs, cp, ref, distb,
+                        zs[c] = za[c] + frac * h * ks[s - 1, NX + c]
+                    _LAW(t + 0.5 * h if s < 3 else tn, xs, xdt, adt, ddt, zs, cp, ref, distb,
                          u, zo, sg)
                     for c in range(nz):
-                        ks[s + 1, NX + c] = zo[c]
-                    _XDOT(xs, auxs, u, ddt, pb, pw, xdot)
+                        ks[s, NX + c] = zo[c]
+                    for j in range(NU):
+                        us[j] = u[j]
                 else:
-                    _XDOT(xs, auxs, ua, ddt, pb, pw, xdot)
+                    for j in range(NU):
+                        us[j] = ua[j]
+                _XDOT(xs, auxs, us, ddt, pb, pw, xdot)
                 for i in range(NX):
-                    ks[s + 1, i] = xdot[i]
+                    ks[s, i] = xdot[i]
             bad = False
             for i in range(ny):
                 val = y[b, i] + h / 6.0 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
@@ -295,7 +314,7 @@ def xdot_batch(x, u, d, p, w, out):
 
 
 #: The functions each generated loop module holds, in order.
-LOOP_TEMPLATES = (accumulate, ref_state, run_batch)
+LOOP_TEMPLATES = (accumulate, ref_state, step_times, step_signals, run_batch)
 #: The hooks of a plant without an aux hint (:class:`armbench.plants.base.AuxHint`).
 PLAIN_PLANT = (no_aux_start, no_aux_near, plain_xdot)
 LAW_TEMPLATES = (apply_law,)

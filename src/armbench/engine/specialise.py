@@ -282,7 +282,7 @@ def lanes_for(plant, law):
         return None
 
     def make():
-        consts = {"NQ": 2, **_lanes.lane_offsets(plant.n_params, _loop.n_metrics(4, 2)),
+        consts = {"NQ": 2, "NX": 4, "NU": 2, **_lanes.lane_offsets(plant.n_params, _loop.n_metrics(4, 2)),
                   "N_PARAMS": plant.n_params, "N_METRICS": _loop.n_metrics(4, 2)}
         consts.update({k: v for k, v in _sizes(plant).items() if k.startswith("M_")
                        or k in ("OK", "DIVERGED")})

@@ -250,11 +250,13 @@ def fast_eval(p, fo, go, x, out):
 
 
 @njit(cache=True, error_model="numpy")
-def fast_eval_batch(p, go, x, out, nofire):
+def fast_eval_batch(p, fo, go, x, out, nofire):
     """Rows of ``x (N, n_in)`` into ``out (N, n_out)`` by :func:`fast_eval` (system at
-    ``p[0:]``, fast block at ``p[go:]``); ``nofire (N,)`` gets the masks."""
+    ``p[fo:]``, fast block at ``p[go:]``); ``nofire (N,)`` gets the masks.  (``fo`` is an
+    argument, not the constant 0, so that this and the control loops share one compiled
+    :func:`fast_eval`: numba would compile a second one for a literal.)"""
     for i in range(x.shape[0]):
-        nofire[i] = fast_eval(p, 0, go, x[i], out[i])
+        nofire[i] = fast_eval(p, fo, go, x[i], out[i])
 
 
 # codes this module relies on (checked where the block is built)

@@ -308,7 +308,7 @@ class FIS:
         out = np.empty((x.shape[0], len(self.outputs)))
         masks = np.empty(x.shape[0], dtype=np.int64)
         if path != "general" and self._fast is not None:
-            F.fast_eval_batch(self._fast, self._flat.size, x, out, masks)
+            F.fast_eval_batch(self._fast, 0, self._flat.size, x, out, masks)
         else:
             K.fis_eval_batch(self._flat, x, out, masks)
         bits = (masks[:, None] >> np.arange(len(self.outputs))[None]) & 1
