@@ -184,8 +184,11 @@ def _linear_forensics(sc: Scenario) -> dict:
 
 
 def _job(scenario: dict, kind: str, name: str, opts: dict):
-    """One run of the study (a top-level function, so it can run in a worker process)."""
+    """One run of the study (a top-level function, so it can run in a worker process);
+    kind ``forensics``: the linear models' forensics instead."""
     sc = Scenario.from_dict(scenario)
+    if kind == "forensics":
+        return _linear_forensics(sc)
     if kind == "mpc_variant":
         ctrl = MPC(name=name, plant=sc.plant.build(), **opts["mpc"])
     else:
@@ -221,9 +224,10 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick):
 
 def _cost_rank(kind: str, ctype: str) -> tuple[int, int]:
     """Sort key of a run by its expected cost, largest first: the sampled MPCs and the
-    full-length runs under step halving before the short ones and ode4 at 0.01 s."""
-    by_kind = {"mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3, "transient": 4,
-               "simulink": 5}
+    full-length runs under step halving before the short ones and ode4 at 0.01 s.  The
+    forensics go first: on a first run they compile a kernel of their own (about 3 s)."""
+    by_kind = {"forensics": -1, "mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3,
+               "transient": 4, "simulink": 5}
     by_type = {"mpc": 0, "ltv_mpc": 0, "offset_free_mpc": 0, "fuzzy": 1}
     return by_kind.get(kind, 2), by_type.get(ctype, 2)
 
@@ -268,12 +272,13 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
                 jobs.append((("short", n), "short", n, {"t_final": t_short}))
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
             jobs.append((("simulink", n), "simulink", n, {}))
+        jobs.append((("forensics", ""), "forensics", "", {}))   # in the pool, beside the runs
 
     def label(key) -> str | None:
         """What the command line says when a run is done (the transients it does not count)."""
         if not isinstance(key, tuple):
             return key
-        return None if key[0] == "transient" else f"{key[1]} ({key[0]})"
+        return None if key[0] in ("transient", "forensics") else f"{key[1]} ({key[0]})"
 
     # every run in one pool, the longest first (the order changes no result)
     kinds = {c.name: c.type for c in sc.controllers}
@@ -283,7 +288,7 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
     groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
               "simulink": st.simulink, "transient": st.transient}
     for key, *_ in jobs:
-        if isinstance(key, tuple):
+        if isinstance(key, tuple) and key[0] in groups:
             groups[key[0]][key[1]] = res[key]
     if variants:
         if robustness_samples > 0 and sc.controllers:
@@ -291,6 +296,6 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
 
             st.robustness = paper_montecarlo(sc, robustness_samples, seed, threads=workers)
             tick(f"robustness ({robustness_samples} paired Monte-Carlo samples)")
-        st.forensics = _linear_forensics(sc)
+        st.forensics = res[("forensics", "")]
     st.features = features(st)
     return st

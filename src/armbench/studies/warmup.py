@@ -84,7 +84,8 @@ def warm(items: list[Item], processes: int | None = None,
 
         say(0, total, "compiling kernels: " + ", ".join(i[2] for i in items))
         with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as pool:
-            futs = {pool.submit(touch, it): it for it in items}
+            # the longest first, so that the last to finish is not a long one started late
+            futs = {pool.submit(touch, it): it for it in sorted(items, key=_compile_rank)}
             done = 0
             for f in as_completed(futs):
                 done += 1
@@ -102,6 +103,19 @@ def warm(items: list[Item], processes: int | None = None,
             pass
     say(total, total, "kernels ready")
     return took
+
+
+#: Controller types by how long their kernels take to compile, longest first (measured
+#: cold: an MPC's 30-35 s, against 15-20 s for exact fuzzy inference and 5-10 s for a
+#: PID): the order in which :func:`warm` starts them.
+_SLOW_TYPES = ("mpc", "ltv_mpc", "offset_free_mpc", "fuzzy")
+
+
+def _compile_rank(item: Item) -> int:
+    doc, name, _ = item
+    ctype = next((c.get("type") for c in doc.get("controllers", ()) if c.get("name") == name),
+                 None)
+    return _SLOW_TYPES.index(ctype) if ctype in _SLOW_TYPES else len(_SLOW_TYPES)
 
 
 def _mark(items: list[Item]) -> Path | None:
