@@ -106,7 +106,10 @@ def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
         from .studies.fair import builtin_fair
 
         items += items_for(builtin_fair(), PAPER_FAMILIES, "fair comparison ")
-    warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"))
+    from .studies.paper import warm_forensics
+
+    warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"),
+         extra=[("linear forensics", warm_forensics, (sc.to_dict(),))])
 
 
 def _paper_compare(trials: int, seed: int, prog, task):

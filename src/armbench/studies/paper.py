@@ -183,6 +183,12 @@ def _linear_forensics(sc: Scenario) -> dict:
     }
 
 
+def warm_forensics(scenario: dict) -> None:
+    """The linear forensics once, for :func:`.warmup.warm` (which runs it in a worker
+    while others compile: its kernel then comes from the disk cache)."""
+    _linear_forensics(Scenario.from_dict(scenario))
+
+
 def _job(scenario: dict, kind: str, name: str, opts: dict):
     """One run of the study (a top-level function, so it can run in a worker process);
     kind ``forensics``: the linear models' forensics instead."""

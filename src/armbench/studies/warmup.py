@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .._system import cores
@@ -67,30 +67,43 @@ def _touch_all(items: list[Item]) -> list[float]:
     return [touch(i) for i in items]
 
 
+def _timed(fn: Callable[..., object], args: tuple) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
 def warm(items: list[Item], processes: int | None = None,
-         on_progress: Callable[[int, int, str], None] | None = None) -> dict[str, float]:
+         on_progress: Callable[[int, int, str], None] | None = None,
+         extra: Sequence[tuple[str, Callable[..., object], tuple]] = ()) -> dict[str, float]:
     """Compile every item's kernels (see the module docstring); seconds per item in the
-    workers (0 where the work ran here only)."""
+    workers (0 where the work ran here only).  ``extra``: ``(label, function, arguments)``
+    of other work that compiles kernels the study will need, run in the workers after
+    the items (a top-level function; its kernels are then in the disk cache), and only
+    there: not where the items are only loaded."""
     say = on_progress or (lambda d, n, w: None)
     total = len(items)
     if not items:
         return {}
     procs = processes if processes is not None else min(len(items), cores())
     took: dict[str, float] = {}
-    mark = _mark(items)
+    mark = _mark(items, [e[0] for e in extra])
     if procs > 1 and "fork" in _methods() and not (mark is not None and mark.exists()):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        say(0, total, "compiling kernels: " + ", ".join(i[2] for i in items))
+        total += len(extra)
+        say(0, total, "compiling kernels: " + ", ".join([i[2] for i in items] +
+                                                        [e[0] for e in extra]))
         with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as pool:
             # the longest first, so that the last to finish is not a long one started late
-            futs = {pool.submit(touch, it): it for it in sorted(items, key=_compile_rank)}
+            futs = {pool.submit(touch, it): it[2] for it in sorted(items, key=_compile_rank)}
+            futs.update({pool.submit(_timed, fn, args): label for label, fn, args in extra})
             done = 0
             for f in as_completed(futs):
                 done += 1
-                took[futs[f][2]] = f.result()
-                say(done, total, f"compiled {futs[f][2]}")
+                took[futs[f]] = f.result()
+                say(done, total, f"compiled {futs[f]}")
     for k, it in enumerate(items):           # now from the disk cache, into this process
         say(k, total, f"loading {it[2]}")
         took.setdefault(it[2], 0.0)
@@ -118,8 +131,9 @@ def _compile_rank(item: Item) -> int:
     return _SLOW_TYPES.index(ctype) if ctype in _SLOW_TYPES else len(_SLOW_TYPES)
 
 
-def _mark(items: list[Item]) -> Path | None:
-    """The file that says these items' kernels are in numba's cache (``None``: no cache)."""
+def _mark(items: list[Item], extra: Sequence[str] = ()) -> Path | None:
+    """The file that says these items' kernels (and the ``extra`` work's) are in numba's
+    cache (``None``: no cache)."""
     import numba
 
     if not numba.config.CACHE_DIR:
@@ -127,6 +141,8 @@ def _mark(items: list[Item]) -> Path | None:
     import llvmlite.binding as llvm
 
     what = [numba.__version__, llvm.get_host_cpu_name(), [[i[0], i[1]] for i in items]]
+    if extra:
+        what.append(list(extra))
     key = hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()[:24]
     return Path(numba.config.CACHE_DIR) / "warm" / key
 
