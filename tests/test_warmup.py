@@ -13,5 +13,5 @@ def test_longest_compile_first():
 
 def test_unknown_type_last():
     doc = {"controllers": [{"name": "a", "type": "my.module:Law"}, {"name": "b", "type": "ltv_mpc"}]}
-    items = [(doc, "a", "a"), (doc, "b", "b")]
-    assert [i[1] for i in sorted(items, key=_compile_rank)] == ["b", "a"]
+    items = [(doc, "a", "a", 1), (doc, "b", "b", 1), (doc, "a", "a in batches", 8)]
+    assert [i[2] for i in sorted(items, key=_compile_rank)] == ["a in batches", "b", "a"]

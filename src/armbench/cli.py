@@ -94,6 +94,7 @@ PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
 
 def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
     """Compile the kernels of every run of the paper study first, on every core."""
+    from .engine.compiled import LANE_MIN_ARMS
     from .studies.montecarlo import _with_inference
     from .studies.warmup import items_for, warm
 
@@ -102,6 +103,9 @@ def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
         table = _with_inference(sc, "table")
         items += items_for(table, [c.name for c in table.controllers if c.type == "fuzzy"],
                            "Monte-Carlo ")
+        # its chunks run the arms together (the lane loop, for the laws that have one)
+        items += items_for(table, [c.name for c in table.controllers if c.type != "mpc"],
+                           "Monte-Carlo batches: ", arms=LANE_MIN_ARMS)
     if trials:
         from .studies.fair import builtin_fair
 

@@ -27,31 +27,38 @@ from .._system import cores
 
 __all__ = ["Item", "items_for", "warm"]
 
-#: ``(scenario as a dict, controller name, what for)``: one controller to warm.
-Item = tuple[dict, str, str]
+#: ``(scenario as a dict, controller name, what for, arms)``: one controller to warm, run
+#: on ``arms`` arms at once (1: the loop of a single run; more: the loop of a batch, the lane
+#: loop where the law has one).
+Item = tuple[dict, str, str, int]
 
 
-def items_for(sc, names=None, prefix: str = "") -> list[Item]:
+def items_for(sc, names=None, prefix: str = "", arms: int = 1) -> list[Item]:
     """One item per controller of ``sc`` (or those named), labelled ``prefix + name``."""
     doc = sc.to_dict()
-    return [(doc, c.name, prefix + c.name) for c in sc.controllers
+    return [(doc, c.name, prefix + c.name, arms) for c in sc.controllers
             if names is None or c.name in names]
 
 
 def touch(item: Item) -> float:
-    """Build the controller and run it for two steps (compiling its loops); seconds taken."""
+    """Build the controller and run it for two steps on the item's arms (compiling the
+    loops that run); seconds taken."""
     from ..integrators import RK4
-    from ..simulate import simulate
+    from ..simulate import simulate, simulate_batch
     from .scenario import Scenario
 
     t0 = time.perf_counter()
-    doc, name, _ = item
+    doc, name, _, arms = item
     sc = Scenario.from_dict(doc)
     spec = next(c for c in sc.controllers if c.name == name)
     arm = sc.plant.build()
     ctrl = spec.build(arm)
     ts = float(getattr(ctrl, "sample_time", 0.0) or 0.0)
     h = ts if ts > 0 else 1e-3
+    if arms > 1:
+        simulate_batch([arm] * arms, ctrl, sc.reference.build(), sc.disturbance.build(), 2 * h,
+                       x0=sc.x0, integrator=RK4(h, check=False), record_dt=None)
+        return time.perf_counter() - t0
     simulate(arm, ctrl, sc.reference.build(), sc.disturbance.build(), 2 * h, x0=sc.x0,
              integrator=RK4(h, check=False), record_dt=None)
     systems = getattr(ctrl, "systems", None)
@@ -125,7 +132,9 @@ _SLOW_TYPES = ("mpc", "ltv_mpc", "offset_free_mpc", "fuzzy")
 
 
 def _compile_rank(item: Item) -> int:
-    doc, name, _ = item
+    doc, name, arms = item[0], item[1], item[3]
+    if arms > 1:            # a batch: the lane loop, two to three times an arm loop
+        return -1
     ctype = next((c.get("type") for c in doc.get("controllers", ()) if c.get("name") == name),
                  None)
     return _SLOW_TYPES.index(ctype) if ctype in _SLOW_TYPES else len(_SLOW_TYPES)
@@ -140,7 +149,8 @@ def _mark(items: list[Item], extra: Sequence[str] = ()) -> Path | None:
         return None
     import llvmlite.binding as llvm
 
-    what = [numba.__version__, llvm.get_host_cpu_name(), [[i[0], i[1]] for i in items]]
+    what = [numba.__version__, llvm.get_host_cpu_name(),
+            [[i[0], i[1]] + ([i[3]] if i[3] > 1 else []) for i in items]]
     if extra:
         what.append(list(extra))
     key = hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()[:24]
