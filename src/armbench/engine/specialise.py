@@ -216,9 +216,9 @@ def _plant_bindings(plant) -> tuple[dict[str, object], dict[str, str]]:
 
 
 def called(fn):
-    """A plant's plain ``xdot`` as a function the loop calls rather than inlines: the loop
-    has seven call sites (the RK4 stages of each mode), and seven copies of an n-link
-    model cost far more to compile than the call costs to run."""
+    """A plant's plain ``xdot`` as a function the loop calls rather than inlines: an n-link
+    model is large, and a copy of it in each loop that runs it (the arm loop, the batch
+    derivative) costs more to compile than the call costs to run."""
     return njit(error_model="numpy", _nrt=False)(fn.py_func)
 
 
