@@ -31,6 +31,18 @@ HEAD = 24  # offset of the LTI gains in the packed parameters
 DIST_NONE, DIST_MEASURED, DIST_PREVIEW = 0, 1, 2
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _put(dst, r0, c0, src):
+    """``dst[r0:r0 + R, c0:c0 + C] = src`` for ``src (R, C)``, element by element.
+
+    The same copy as numpy's slice assignment, which numba compiles with a formatted
+    error message whose string code took about 6 s of a cold start.
+    """
+    for a in range(src.shape[0]):
+        for b in range(src.shape[1]):
+            dst[r0 + a, c0 + b] = src[a, b]
+
+
 @njit(cache=True, error_model="numpy")
 def prediction(Ad, Bd, Ed, cd, np_, nc):
     """``Phi (4Np, 4)``, ``Gamma (4Np, 2Nc)``, ``Psi (4Np, 2Np)``, ``c (4Np,)``, ``T (2Np, 2Nc)``."""
@@ -49,21 +61,24 @@ def prediction(Ad, Bd, Ed, cd, np_, nc):
     apow = np.eye(n)
     # powers A^0..A^Np
     pows = np.zeros((np_ + 1, n, n))
-    pows[0] = apow
+    _put(pows[0], 0, 0, apow)
     for j in range(1, np_ + 1):
-        pows[j] = pows[j - 1] @ Ad
+        _put(pows[j], 0, 0, pows[j - 1] @ Ad)
     for j in range(1, np_ + 1):          # row block j: x(k + j)
         r0 = n * (j - 1)
-        phi[r0:r0 + n, :] = pows[j]
+        _put(phi, r0, 0, pows[j])
         acc = np.zeros(n)
         for i in range(j):               # input u(k + i), disturbance d(k + i)
             blk = pows[j - 1 - i]
             ab = blk @ Bd
             col = min(i, nc - 1)
-            gam[r0:r0 + n, m * col:m * col + m] += ab
-            psi[r0:r0 + n, q * i:q * i + q] = blk @ Ed
+            for a in range(n):
+                for b in range(m):
+                    gam[r0 + a, m * col + b] += ab[a, b]
+            _put(psi, r0, q * i, blk @ Ed)
             acc += blk @ cd
-        cvec[r0:r0 + n] = acc
+        for a in range(n):
+            cvec[r0 + a] = acc[a]
     return phi, gam, psi, cvec, T
 
 
@@ -113,8 +128,10 @@ def hessian_and_gain(gam, T, qd, rd, np_):
     qbar = np.zeros(n * np_)
     rbar = np.zeros(m * np_)
     for j in range(np_):
-        qbar[n * j:n * j + n] = qd
-        rbar[m * j:m * j + m] = rd
+        for a in range(n):
+            qbar[n * j + a] = qd[a]
+        for a in range(m):
+            rbar[m * j + a] = rd[a]
     gq = gam.T * qbar                     # Gamma' Qbar
     H = gq @ gam + (T.T * rbar) @ T
     K = chol_solve(H, gq)
@@ -153,9 +170,10 @@ def ltv_model(x, u_prev, plant, ts):
     xdot_kernel(x, u_prev[0], u_prev[1], 0.0, 0.0, plant, f)
     c = f - A @ x - B @ u_prev
     BE = np.zeros((4, 5))
-    BE[:, 0:2] = B
-    BE[:, 2:4] = B
-    BE[:, 4] = c
+    _put(BE, 0, 0, B)
+    _put(BE, 0, 2, B)
+    for i in range(4):
+        BE[i, 4] = c[i]
     Ad, BEd = zoh_kernel(A, BE, ts)
     return Ad, BEd[:, 0:2].copy(), BEd[:, 2:4].copy(), BEd[:, 4].copy()
 

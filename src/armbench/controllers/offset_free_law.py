@@ -122,9 +122,13 @@ def offset_free_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     u[0] = un[0]
     u[1] = un[1]
     zout[0] = 1.0
-    zout[1:3] = un
-    zout[3:5] = dh
-    zout[5:9] = xh
-    zout[9:17] = ep.ravel()
+    for j in range(2):          # element by element (no slice assignment: mpc_law._put)
+        zout[1 + j] = un[j]
+        zout[3 + j] = dh[j]
+    for i in range(4):
+        zout[5 + i] = xh[i]
+    for i in range(ep.shape[0]):    # ep.ravel(), row by row
+        for j in range(ep.shape[1]):
+            zout[9 + ep.shape[1] * i + j] = ep[i, j]
     sig[0] = dh[0]
     sig[1] = dh[1]

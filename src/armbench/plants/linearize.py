@@ -158,8 +158,11 @@ def zoh_kernel(A, B, dt):
     """``(Ad, Bd)`` of the zero-order-hold discretisation of ``(A, B)`` at ``dt``."""
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A * dt
-    aug[:n, n:] = B * dt
+    for i in range(n):      # element by element (no slice assignment: mpc_law._put)
+        for j in range(n):
+            aug[i, j] = A[i, j] * dt
+        for j in range(m):
+            aug[i, n + j] = B[i, j] * dt
     ex = expm_kernel(aug)
     return ex[:n, :n].copy(), ex[:n, n:].copy()
 

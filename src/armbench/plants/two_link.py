@@ -200,7 +200,8 @@ def _dynamics_batch(x, u, d, p, out):
     tmp = np.empty(4)
     for i in range(x.shape[0]):
         xdot_kernel(x[i], u[i, 0], u[i, 1], d[i, 0], d[i, 1], p[i], tmp)
-        out[i, :] = tmp
+        for j in range(4):
+            out[i, j] = tmp[j]
 
 
 _P = TwoLinkParams()
