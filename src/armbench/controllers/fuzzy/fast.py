@@ -70,12 +70,6 @@ _OG, _OGRID = U(_O_G), U(_O_GRID)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _u(p, i):
-    """``p[i]``, an index or a count (>= 0), as an unsigned integer."""
-    return U(p[i])
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _trap(a, b, c, d, x):
     """:func:`.membership.pl_value` of a trapmf (a trimf as ``(a, b, b, c)``: the same values)."""
     if x < a or x > d:
@@ -92,24 +86,24 @@ def _trap(a, b, c, d, x):
 @njit(cache=True, error_model="numpy", inline="always")
 def _memberships(p, fo, go, x, mu):
     """Input memberships, their complements (NOT), then 1 and 0 (don't-cares) into ``mu``."""
-    nin = _u(p, fo + _NIN)
-    rng = fo + _u(p, fo + _RNG)
-    vst = fo + _u(p, fo + _VST)
+    nin = U(p[fo + _NIN])
+    rng = fo + U(p[fo + _RNG])
+    vst = fo + U(p[fo + _VST])
     clip = p[fo + _CLIP] > 0
-    nmu = _u(p, go + _FNMU)
+    nmu = U(p[go + _FNMU])
     plin = p[go + _FPLIN] > 0.0
-    mfs = go + _u(p, go + _FMFS)
+    mfs = go + U(p[go + _FMFS])
     for i in range(nin):
         xi = x[i]
         if clip:
             xi = min(max(xi, p[rng + _2 * i]), p[rng + _2 * i + _1])
-        for j in range(_u(p, vst + i), _u(p, vst + i + _1)):
+        for j in range(U(p[vst + i]), U(p[vst + i + _1])):
             if plin:
                 q = mfs + _4 * j
                 v = _trap(p[q], p[q + _1], p[q + _2], p[q + _3], xi)
             else:
-                code = int(p[fo + _u(p, fo + _MFT) + j])
-                off = int(fo + _u(p, fo + _MFP) + _4 * j)
+                code = int(p[fo + U(p[fo + _MFT]) + j])
+                off = int(fo + U(p[fo + _MFP]) + _4 * j)
                 if code <= 1:
                     v = pl_value(code, p[off], p[off + 1], p[off + 2], p[off + 3], xi)
                 else:
@@ -130,18 +124,18 @@ def _fire(p, fo, go, mu, lev):
     naming it, with the general kernel's arithmetic (``1 min m0 min m1 ...`` or
     ``1 * m0 * m1 ...`` in input order; with two inputs ``min(m0, m1)`` and ``m0 * m1``,
     the same values).  A rule in a cell of pivot sets not both above zero fires at zero."""
-    nin = _u(p, fo + _NIN)
-    nout = _u(p, fo + _NOUT)
+    nin = U(p[fo + _NIN])
+    nout = U(p[fo + _NOUT])
     andm = int(p[fo + _AND])
     orm = int(p[fo + _OR])
-    for j in range(_u(p, go + _FNLEV) + _1):
+    for j in range(U(p[go + _FNLEV]) + _1):
         lev[j] = 0.0
-    rec = _u(p, go + _FREC)
-    cs = go + _u(p, go + _FCELLS)
-    piv0 = _u(p, go + _FPIV0)
-    piv1 = _u(p, go + _FPIV1)
-    n0 = _u(p, go + _FN0)
-    n1 = _u(p, go + _FN1)
+    rec = U(p[go + _FREC])
+    cs = go + U(p[go + _FCELLS])
+    piv0 = U(p[go + _FPIV0])
+    piv1 = U(p[go + _FPIV1])
+    n0 = U(p[go + _FN0])
+    n1 = U(p[go + _FN1])
     first = cs + n0 * n1 + _1
     two_one = nin == _2 and nout == _1
     for j0 in range(n0):
@@ -155,43 +149,43 @@ def _fire(p, fo, go, mu, lev):
             c0 = cs + j0 * n1 + j1
             if two_one:                     # the antecedents are the pivots' sets
                 acc = min(m0, m1) if andm == AND_MIN else m0 * m1
-                for r in range(_u(p, c0), _u(p, c0 + _1)):
+                for r in range(U(p[c0]), U(p[c0 + _1])):
                     q = first + _5 * r
-                    c = _u(p, q + _4)
+                    c = U(p[q + _4])
                     lev[c] = max(lev[c], p[q + _1] * acc)
                 continue
-            for r in range(_u(p, c0), _u(p, c0 + _1)):
+            for r in range(U(p[c0]), U(p[c0 + _1])):
                 q = first + rec * r
                 acc = 1.0
                 for i in range(nin):
-                    m = mu[_u(p, q + _2 + i)]
+                    m = mu[U(p[q + _2 + i])]
                     acc = min(acc, m) if andm == AND_MIN else acc * m
                 a = p[q + _1] * acc
                 for o in range(nout):
-                    c = _u(p, q + _2 + nin + o)
+                    c = U(p[q + _2 + nin + o])
                     lev[c] = max(lev[c], a)
-    qa = go + _u(p, go + _FALW)
-    for r in range(_u(p, go + _FNALW)):
+    qa = go + U(p[go + _FALW])
+    for r in range(U(p[go + _FNALW])):
         q = qa + rec * r
         is_and = p[q] > 0.5
         acc = 1.0 if is_and else 0.0
         for i in range(nin):
-            m = mu[_u(p, q + _2 + i)]
+            m = mu[U(p[q + _2 + i])]
             if is_and:
                 acc = min(acc, m) if andm == AND_MIN else acc * m
             else:
                 acc = max(acc, m) if orm == OR_MAX else acc + m - acc * m
         a = p[q + _1] * acc
         for o in range(nout):
-            c = _u(p, q + _2 + nin + o)
+            c = U(p[q + _2 + nin + o])
             lev[c] = max(lev[c], a)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     """Moment and area of output ``o``'s aggregate, interval by interval."""
-    ob = go + _u(p, go + _FOUT + o)
-    g = _u(p, ob + _OG)
+    ob = go + U(p[go + _FOUT + o])
+    g = U(p[ob + _OG])
     grid = ob + _OGRID
     starts = grid + g
     ent = starts + g
@@ -199,9 +193,9 @@ def _centroid(p, go, o, lev, va, vb, lv, fs, ft, cut):
     mom = 0.0
     for j in range(g - _1):
         m = _0
-        for e in range(_u(p, starts + j), _u(p, starts + j + _1)):
+        for e in range(U(p[starts + j]), U(p[starts + j + _1])):
             q = ent + _3 * e
-            lk = lev[_u(p, q)]
+            lk = lev[U(p[q])]
             if lk > 0.0:
                 va[m] = p[q + _1]
                 vb[m] = p[q + _2]
@@ -244,7 +238,7 @@ def fast_eval(p, fo, go, x, out):
         if area > 0.0:
             out[oi] = mom / area
         else:
-            out[oi] = p[uf + _u(p, uf + _DEF) + U(oi)]
+            out[oi] = p[uf + U(p[uf + _DEF]) + U(oi)]
             mask |= 1 << oi
     return mask
 
