@@ -92,8 +92,10 @@ def run(
 PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
 
 
-def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
-    """Compile the kernels of every run of the paper study first, on every core."""
+def _warm_paper(sc, samples: int, trials: int, prog, task, early: dict) -> None:
+    """Compile the kernels of every run of the paper study first, on every core; the runs
+    of a controller whose kernels are compiled start meanwhile, their results in
+    ``early`` (by job key)."""
     from .engine.compiled import LANE_MIN_ARMS
     from .studies.montecarlo import _with_inference
     from .studies.warmup import items_for, warm
@@ -110,10 +112,11 @@ def _warm_paper(sc, samples: int, trials: int, prog, task) -> None:
         from .studies.fair import builtin_fair
 
         items += items_for(builtin_fair(), PAPER_FAMILIES, "fair comparison ")
-    from .studies.paper import warm_forensics
+    from .studies.paper import paper_follow, warm_forensics
 
     warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"),
-         extra=[("linear forensics", warm_forensics, (sc.to_dict(),))])
+         extra=[("linear forensics", warm_forensics, (sc.to_dict(),))],
+         follow=lambda label: paper_follow(sc, label), results=early)
 
 
 def _paper_compare(trials: int, seed: int, prog, task):
@@ -175,9 +178,10 @@ def paper(
                 prog.advance(task)
                 prog.update(task, description=f"{msg}: done")
 
-            _warm_paper(sc, robustness_samples, compare_trials, prog, task)
+            early: dict = {}
+            _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
-                                 on_step=tick)
+                                 on_step=tick, done=early)
             fair = _paper_compare(compare_trials, seed, prog, task) if compare_trials else None
             prog.update(task, description="writing figures and report")
             try:

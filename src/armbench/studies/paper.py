@@ -238,31 +238,22 @@ def _cost_rank(kind: str, ctype: str) -> tuple[int, int]:
     return by_kind.get(kind, 2), by_type.get(ctype, 2)
 
 
-def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
-                    seed: int = 0, variants: bool = True, workers: int | None = None,
-                    on_step: Callable[[str], None] | None = None) -> PaperStudy:
-    """Run the whole study (see the module docstring); ``on_step`` reports progress.
-
-    Independent runs go to ``workers`` processes (default: the machine's cores, at most 4);
-    the ``robustness_samples`` paired Monte-Carlo samples (0: none) to as many threads.
-    Every run but the paper's numerics (ode4 at 0.01 s) uses the scenario's integrator,
-    with its full step-halving check.
-    """
-    import os
-
-    sc = sc if sc is not None else builtin_scenario("paper")
-    tick = on_step or (lambda s: None)
-    workers = workers if workers is not None else min(4, os.cpu_count() or 1)
-    names = [c.name for c in sc.controllers]
+def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> list[tuple]:
+    """The study's independent jobs, ``(key, kind, controller name, options)`` each: the
+    arguments of :func:`_job` but the scenario.  ``only``: the jobs of that controller
+    alone (its runs, and the MPC variants for the MPC; nothing else is built)."""
+    names = [c.name for c in sc.controllers if only is None or c.name == only]
     roles, _ = paper_roles(sc)
-    jobs = [(n, "main", n, {}) for n in names]
+    jobs: list[tuple] = [(n, "main", n, {}) for n in names]
     if len(sc.x0) == len(TRANSIENT_X0):      # the transient behind fast tracking, overshoot
         for n in roles.values():
-            jobs.append((("transient", n), "transient", n,
-                         {"t_final": min(TRANSIENT_T, sc.t_final), "x0": list(TRANSIENT_X0)}))
+            if only is None or n == only:
+                jobs.append((("transient", n), "transient", n,
+                             {"t_final": min(TRANSIENT_T, sc.t_final),
+                              "x0": list(TRANSIENT_X0)}))
     if variants:
         mpc_name = roles.get("mpc")
-        if mpc_name is not None:
+        if mpc_name is not None and (only is None or only == mpc_name):
             base = _ctrl(sc, mpc_name)
             mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
                           q=tuple(base.q), r=tuple(base.r))
@@ -278,7 +269,42 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
                 jobs.append((("short", n), "short", n, {"t_final": t_short}))
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
             jobs.append((("simulink", n), "simulink", n, {}))
-        jobs.append((("forensics", ""), "forensics", "", {}))   # in the pool, beside the runs
+        if only is None:
+            jobs.append((("forensics", ""), "forensics", "", {}))   # in the pool, with the runs
+    return jobs
+
+
+def paper_follow(sc: Scenario, label: str) -> list[tuple]:
+    """The study's jobs that need only the controller named ``label``, as follow-ups for
+    :func:`.warmup.warm`: ``(key, what, function, arguments)`` each; their results, by
+    key, are :func:`run_paper_study`'s ``done``."""
+    if label not in {c.name for c in sc.controllers}:
+        return []
+    doc = sc.to_dict()
+    return [(key, key if isinstance(key, str) else f"{key[1]} ({key[0]})", _job,
+             (doc, kind, name, opts)) for key, kind, name, opts in paper_jobs(sc, only=label)]
+
+
+def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
+                    seed: int = 0, variants: bool = True, workers: int | None = None,
+                    on_step: Callable[[str], None] | None = None,
+                    done: dict | None = None) -> PaperStudy:
+    """Run the whole study (see the module docstring); ``on_step`` reports progress.
+    ``done``: results of jobs of :func:`paper_jobs` already run (by key), not run again.
+
+    Independent runs go to ``workers`` processes (default: the machine's cores, at most 4);
+    the ``robustness_samples`` paired Monte-Carlo samples (0: none) to as many threads.
+    Every run but the paper's numerics (ode4 at 0.01 s) uses the scenario's integrator,
+    with its full step-halving check.
+    """
+    import os
+
+    sc = sc if sc is not None else builtin_scenario("paper")
+    tick = on_step or (lambda s: None)
+    workers = workers if workers is not None else min(4, os.cpu_count() or 1)
+    names = [c.name for c in sc.controllers]
+    jobs = paper_jobs(sc, variants)
+    done = dict(done or {})
 
     def label(key) -> str | None:
         """What the command line says when a run is done (the transients it does not count)."""
@@ -288,8 +314,13 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
 
     # every run in one pool, the longest first (the order changes no result)
     kinds = {c.name: c.type for c in sc.controllers}
-    res = _run_jobs(sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
+    for key in done:
+        if label(key) is not None:
+            tick(label(key))
+    todo = [j for j in jobs if j[0] not in done]
+    res = _run_jobs(sorted(todo, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
                     workers, lambda k: None if label(k) is None else tick(label(k)))
+    res.update(done)
     st = PaperStudy(sc, {n: res[n] for n in names})
     groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
               "simulink": st.simulink, "transient": st.transient}

@@ -82,12 +82,20 @@ def _timed(fn: Callable[..., object], args: tuple) -> float:
 
 def warm(items: list[Item], processes: int | None = None,
          on_progress: Callable[[int, int, str], None] | None = None,
-         extra: Sequence[tuple[str, Callable[..., object], tuple]] = ()) -> dict[str, float]:
+         extra: Sequence[tuple[str, Callable[..., object], tuple]] = (),
+         follow: Callable[[str], Sequence[tuple]] | None = None,
+         results: dict | None = None) -> dict[str, float]:
     """Compile every item's kernels (see the module docstring); seconds per item in the
     workers (0 where the work ran here only).  ``extra``: ``(label, function, arguments)``
     of other work that compiles kernels the study will need, run in the workers after
     the items (a top-level function; its kernels are then in the disk cache), and only
-    there: not where the items are only loaded."""
+    there: not where the items are only loaded.
+
+    ``follow(label)``: once the item (or extra work) so labelled is done, work that needs
+    only its kernels, ``(key, label, function, arguments)`` each, run in the same workers while
+    the others compile (a worker loads the kernels from the disk cache); what each
+    returns goes into ``results[key]``.  Only where the workers compile: where the items
+    are only loaded, nothing follows and ``results`` stays empty."""
     say = on_progress or (lambda d, n, w: None)
     total = len(items)
     if not items:
@@ -97,7 +105,7 @@ def warm(items: list[Item], processes: int | None = None,
     mark = _mark(items, [e[0] for e in extra])
     if procs > 1 and "fork" in _methods() and not (mark is not None and mark.exists()):
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         total += len(extra)
         say(0, total, "compiling kernels: " + ", ".join([i[2] for i in items] +
@@ -106,11 +114,25 @@ def warm(items: list[Item], processes: int | None = None,
             # the longest first, so that the last to finish is not a long one started late
             futs = {pool.submit(touch, it): it[2] for it in sorted(items, key=_compile_rank)}
             futs.update({pool.submit(_timed, fn, args): label for label, fn, args in extra})
+            after: dict = {}            # follow-up future -> (key, label)
             done = 0
-            for f in as_completed(futs):
-                done += 1
-                took[futs[f]] = f.result()
-                say(done, total, f"compiled {futs[f]}")
+            pending = set(futs)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    if f in after:
+                        key, label = after.pop(f)
+                        if results is not None:
+                            results[key] = f.result()
+                        say(done, total, f"ran {label}")
+                        continue
+                    done += 1
+                    took[futs[f]] = f.result()
+                    say(done, total, f"compiled {futs[f]}")
+                    for key, label, fn, args in (follow(futs[f]) if follow else ()):
+                        g = pool.submit(fn, *args)
+                        after[g] = (key, label)
+                        pending.add(g)
     for k, it in enumerate(items):           # now from the disk cache, into this process
         say(k, total, f"loading {it[2]}")
         took.setdefault(it[2], 0.0)
