@@ -153,6 +153,8 @@ def quad_centroid(fis: FIS, x, o: int) -> float:
     fine = set(pts)
     for s, t in zip(pts[:-1], pts[1:], strict=True):
         y1, y2 = s + (t - s) / 3, s + 2 * (t - s) / 3
+        if not y2 > y1:      # narrower than the floats resolve: no crossing inside it
+            continue
         lines = []
         for sh, lev in terms:
             f1, f2 = min(lev, _mu(sh, y1)), min(lev, _mu(sh, y2))
