@@ -171,3 +171,45 @@ def test_montecarlo_limits(tmp_path):
     scen.write_text('name = "x"\nt_final = 1.0\n[[controllers]]\ntype = "mpc"\nsample_time = 0.01\n')
     _one_line_exit_2(*cli_main("montecarlo", scen, "--step", "0.004", "--out", tmp_path / "o2")[::2],
                      "must divide controllers 'mpc' sample_time = 0.01 s")
+
+
+def _script(*argv: str, extra: str = ""):
+    """``cli.script()`` (the command line's entry) in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = ("import atexit, sys\nfrom armbench import cli\n" + extra +
+            f"sys.argv = ['armbench', *{list(argv)!r}]\ncli.script()\nprint('not reached')\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+
+
+def test_script_ends_with_the_commands_code_its_output_and_exit_handlers():
+    """The entry point ends the process itself (no interpreter teardown): what was printed
+    reaches a pipe, exit handlers still run, and the exit code is the command's."""
+    r = _script("version", extra="atexit.register(lambda: print('handler ran'))\n")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == [ab.__version__, "handler ran"]
+    r = _script("run", "/no/such/scenario.toml")
+    _one_line_exit_2(r.returncode, r.stderr, "/no/such/scenario.toml")
+    assert "not reached" not in r.stdout
+
+
+def test_report_tables_import_without_matplotlib():
+    """``armbench paper`` imports the writers (matplotlib) while its runs run, not before."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", "import sys, armbench.cli, armbench.report.tables; "
+                        "print(any(m.startswith('matplotlib') for m in sys.modules))"],
+                       capture_output=True, text=True)
+    assert r.stdout.strip() == "False", r.stderr
+
+
+def test_background_import_raises_its_error_where_the_module_is_taken():
+    from armbench.cli import _Background
+
+    b = _Background("armbench._no_such_module")
+    b.start()
+    with pytest.raises(ModuleNotFoundError, match="_no_such_module"):
+        b.module()
+    assert _Background("armbench.report.tables").module().table3_rows

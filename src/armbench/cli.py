@@ -137,6 +137,37 @@ def _paper_compare(trials: int, seed: int, prog, task):
     return doc, tmp / "compare"
 
 
+class _Background:
+    """A module imported in a thread: :meth:`start` begins it (call it where no process
+    will be forked from this one until :meth:`module`, which waits for it: a fork copies
+    the import locks of an import under way)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.thread = None
+
+    def start(self) -> None:
+        import importlib
+        import threading
+
+        if self.thread is None:
+            self.thread = threading.Thread(target=self._load, args=(importlib,), daemon=True)
+            self.thread.start()
+
+    def _load(self, importlib) -> None:
+        try:
+            importlib.import_module(self.name)
+        except BaseException:           # noqa: BLE001 -- raised again by module()
+            pass
+
+    def module(self):
+        import importlib
+
+        if self.thread is not None:
+            self.thread.join()
+        return importlib.import_module(self.name)     # raises here what failed there
+
+
 @app.command()
 def paper(
     out_dir: Annotated[Path, typer.Option("--out", help=_OUT_HELP)] = Path("results/paper"),
@@ -155,7 +186,6 @@ def paper(
     """Reproduce the paper's study: Table III beside the paper's, Table IV measured, figures, report."""
     from rich.table import Table
 
-    from .report import write_paper_outputs
     from .report.tables import table3_rows, table3_verdicts
     from .studies.folders import claim_output
     from .studies.paper import paper_roles, run_paper_study
@@ -180,8 +210,10 @@ def paper(
 
             early: dict = {}
             _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
+            report = _Background("armbench.report")     # matplotlib, while the runs run
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
-                                 on_step=tick, done=early)
+                                 on_step=tick, done=early, on_started=report.start)
+            write_paper_outputs = report.module().write_paper_outputs   # before any fork
             fair = _paper_compare(compare_trials, seed, prog, task) if compare_trials else None
             prog.update(task, description="writing figures and report")
             try:
@@ -313,6 +345,35 @@ def main(argv: list[str] | None = None) -> None:
         _line(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)")
         sys.exit(1)
     sys.exit(0)
+
+
+def script() -> None:
+    """The command line's entry point (``armbench``, ``python -m armbench``): :func:`main`,
+    then, once the output is flushed and the exit handlers have run, the process ends
+    without tearing the interpreter down.  The teardown frees every loaded kernel one by
+    one (numba's and LLVM's finalizers: about 0.3 s after ``armbench paper``) and writes
+    nothing; every file armbench writes is closed before its command returns."""
+    import atexit
+
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):          # sys.exit("message"): the message, exit 1
+        print(code, file=sys.stderr)
+        code = 1
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):    # a closed pipe: nothing more can be said
+                pass
+        os._exit(code)
 
 
 from .cli_fis import fis_app  # noqa: E402  (registers the fis commands)

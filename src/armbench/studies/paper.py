@@ -207,10 +207,14 @@ def _job(scenario: dict, kind: str, name: str, opts: dict):
                 integrator=integ, x0=opts.get("x0"))
 
 
-def _run_jobs(jobs, sc: Scenario, workers: int, tick):
-    """Run ``(key, kind, name, opts)`` jobs; results by key, in a pool when workers > 1."""
+def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
+    """Run ``(key, kind, name, opts)`` jobs; results by key, in a pool when workers > 1.
+    ``started()`` is called once the pool's processes are started (forked), or before
+    the first job where there is no pool."""
     out = {}
     if workers <= 1 or len(jobs) <= 1:
+        if started is not None:
+            started()
         for key, kind, name, opts in jobs:
             tick(key)
             out[key] = _job(sc.to_dict(), kind, name, opts)
@@ -221,7 +225,9 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick):
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futs = {pool.submit(_job, sc.to_dict(), kind, name, opts): key
-                for key, kind, name, opts in jobs}
+                for key, kind, name, opts in jobs}      # forks every worker (fork start)
+        if started is not None:
+            started()
         for f in as_completed(futs):
             out[futs[f]] = f.result()
             tick(futs[f])
@@ -288,9 +294,12 @@ def paper_follow(sc: Scenario, label: str) -> list[tuple]:
 def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
                     seed: int = 0, variants: bool = True, workers: int | None = None,
                     on_step: Callable[[str], None] | None = None,
-                    done: dict | None = None) -> PaperStudy:
+                    done: dict | None = None,
+                    on_started: Callable[[], None] | None = None) -> PaperStudy:
     """Run the whole study (see the module docstring); ``on_step`` reports progress.
     ``done``: results of jobs of :func:`paper_jobs` already run (by key), not run again.
+    ``on_started()``: called once the runs' worker processes are started, while they run
+    (this process only waits for them then).
 
     Independent runs go to ``workers`` processes (default: the machine's cores, at most 4);
     the ``robustness_samples`` paired Monte-Carlo samples (0: none) to as many threads.
@@ -319,7 +328,7 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
             tick(label(key))
     todo = [j for j in jobs if j[0] not in done]
     res = _run_jobs(sorted(todo, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
-                    workers, lambda k: None if label(k) is None else tick(label(k)))
+                    workers, lambda k: None if label(k) is None else tick(label(k)), on_started)
     res.update(done)
     st = PaperStudy(sc, {n: res[n] for n in names})
     groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
