@@ -170,3 +170,34 @@ def test_trials_run_on_a_dask_cluster(tmp_path):
     again = evaluate(plan.scenario, "p", "pid", {"joint1.kp": row["param.joint1.kp"],
                                                  "joint2.kp": row["param.joint2.kp"]})
     assert again["iae_pos"] == row["iae_pos"]
+
+
+def test_a_seeded_study_is_the_same_whatever_the_jobs_and_the_timing(tmp_path, monkeypatch):
+    """Trial k is asked knowing exactly trials 0..k-jobs, told in order: the trials do not
+    depend on which finished first (they did when each was told as it finished)."""
+    import random
+    import time
+
+    import armbench.studies.tune as tune
+
+    def fake(plan_doc, controller, type_name, values):
+        time.sleep(random.random() * 0.02)           # finishing order: chance
+        kp1, kp2 = values["joint1.kp"], values["joint2.kp"]
+        return {"status": "ok", "iae_pos": float(np.log(kp1 / 300.0) ** 2 +
+                                                 np.log(kp2 / 3000.0) ** 2),
+                "rms_u": 1.0, "peak_u": 1.0, "step": 1e-3, "t_final": 1.0}
+
+    monkeypatch.setattr(tune, "evaluate", fake)
+    sc = _scenario()
+    plan = make_plan(sc, "p", 12, seed=3)
+    got = {1: [], 3: []}
+    for k, jobs in enumerate((1, 3, 3, 1, 3)):
+        (tmp_path / str(k)).mkdir()
+        study = run_tune(plan, tmp_path / str(k), jobs=jobs)
+        df = trials_frame(study, plan)
+        assert (df["state"] == "COMPLETE").sum() == 12
+        got[jobs].append(df[["param.joint1.kp", "param.joint2.kp", "objective"]].to_numpy())
+    for runs in got.values():
+        for g in runs[1:]:
+            np.testing.assert_array_equal(g, runs[0])
+    assert not np.array_equal(got[1][0], got[3][0])   # three ahead: other points after the startup

@@ -90,6 +90,9 @@ def run(
 #: The families of the fair comparison inside ``armbench paper``: the paper's three and
 #: the fixed-gain ablation (``armbench compare`` runs every family of the scenario).
 PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
+#: Trials of the comparison run at once, on any machine: part of its study (trial ``k`` is
+#: asked knowing trials ``0 .. k - 2``), so the numbers do not depend on the cores.
+PAPER_COMPARE_JOBS = 2
 
 
 def _warm_paper(sc, samples: int, trials: int, prog, task, early: dict) -> None:
@@ -123,7 +126,6 @@ def _paper_compare(trials: int, seed: int, prog, task):
     """The fair comparison on the paper's families, in a temporary folder."""
     import tempfile
 
-    from ._cli_common import _cores
     from .studies.fair import builtin_fair, run_compare
 
     tmp = Path(tempfile.mkdtemp(prefix="armbench-compare-"))
@@ -132,7 +134,8 @@ def _paper_compare(trials: int, seed: int, prog, task):
         prog.update(task, description=f"fair comparison: {msg}"
                     + (f" ({done}/{total})" if total else ""))
 
-    doc = run_compare(builtin_fair(), tmp / "compare", trials=trials, samples=0, jobs=_cores(),
+    doc = run_compare(builtin_fair(), tmp / "compare", trials=trials, samples=0,
+                      jobs=PAPER_COMPARE_JOBS,
                       seed=seed, figures=True, families=list(PAPER_FAMILIES), on_progress=tick)
     return doc, tmp / "compare"
 

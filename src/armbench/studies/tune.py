@@ -213,7 +213,13 @@ def _counted(study) -> int:
 def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
              on_trial: Callable[[int, int], None] | None = None):
     """Run the study to ``plan.trials`` completed trials (counting those of an earlier run);
-    ``client``: a Dask client (else ``jobs`` threads).  Returns the study."""
+    ``client``: a Dask client (else ``jobs`` threads).  Returns the study.
+
+    The sampler sees the same trials at each ask whatever the timing: trial ``k`` is asked
+    once trial ``k - jobs`` has finished, knowing exactly trials ``0 .. k - jobs`` (told in
+    trial order: one that finishes early waits for its turn).  So the same seed and
+    ``jobs`` give the same study; telling each trial as it finished made the later trials
+    depend on which had finished first."""
     study = open_study(plan, out)
     space = plan.space()
     todo = plan.trials - _counted(study)
@@ -223,8 +229,11 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
     if todo <= 0:
         return study
     pool = None if client is not None else ThreadPoolExecutor(max(1, jobs))
-    width = max(1, jobs)
-    running: dict = {}
+    width = ahead = max(1, jobs)
+    running: dict = {}          # future -> its index in ``order``
+    order: list = []            # the trials asked by this run, in order
+    results: dict = {}          # index -> result, finished but not yet told
+    told = 0                    # order[:told] are told
 
     def submit() -> None:
         trial = study.ask()
@@ -232,14 +241,29 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
         args = (plan.scenario, plan.controller, plan.type_name, values)
         fut = client.submit(evaluate, *args, pure=False) if client is not None else \
             pool.submit(evaluate, *args)
-        running[fut] = trial
+        running[fut] = len(order)
+        order.append(trial)
+
+    def tell_next() -> None:
+        nonlocal told
+        trial, res = order[told], results.pop(told)
+        for k, v in _attrs(res).items():
+            trial.set_user_attr(k, v)
+        study.tell(trial, objective(res, plan.pareto))
+        told += 1
 
     try:
-        asked = 0
-        while asked < min(width, todo):
-            submit()
-            asked += 1
-        while running:
+        while len(order) < todo or running:
+            while len(order) < todo and len(running) < width:
+                before = len(order) - ahead         # must be told before the next ask
+                if before >= 0:
+                    if any(i not in results for i in range(told, before + 1)):
+                        break                       # not all finished yet
+                    while told <= before:
+                        tell_next()
+                submit()
+            if not running:
+                break
             if client is not None:
                 from dask.distributed import wait as dwait
 
@@ -247,22 +271,19 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
             else:
                 fin = wait(list(running), return_when=FIRST_COMPLETED).done
             for fut in fin:
-                trial = running.pop(fut)
-                res = fut.result()
-                for k, v in _attrs(res).items():
-                    trial.set_user_attr(k, v)
-                study.tell(trial, objective(res, plan.pareto))
+                results[running.pop(fut)] = fut.result()
                 done += 1
                 if on_trial:
                     on_trial(done, plan.trials)
-                if asked < todo:
-                    submit()
-                    asked += 1
+        while told < len(order):
+            tell_next()
     finally:
         for fut in running:        # interrupted: the trial is failed and asked again on resume
             fut.cancel()
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
+        while told < len(order) and told in results:     # finished ones are kept
+            tell_next()
     return study
 
 
