@@ -116,3 +116,43 @@ def test_pid_output_limits_with_clamping_anti_windup():
     lim = simulate(None, PID(u_max=(150.0, 150.0)), **kw)
     assert lim.status is Status.OK
     assert np.all(np.abs(lim.u) <= 150.0 + 1e-12)
+
+
+_ALLOCATING_LAW = """
+import numpy as np
+from numba.core.runtime import rtsys
+from armbench import RK4, Status, TwoLinkArm, simulate
+from armbench.controllers.mpc import MPC
+from armbench.engine.specialise import loop_for
+from armbench.signals import constant, paper_disturbance
+from armbench.simulate import simulate_batch
+
+arm, c = TwoLinkArm(), MPC()
+fix = RK4(1e-3, check=False)
+simulate(arm, c, t_final=0.02, integrator=fix)
+assert loop_for(arm.kernel, c.compiled()).targetoptions["_nrt"] is False
+before = rtsys.get_allocation_stats()
+r = simulate(arm, c, t_final=0.5, integrator=fix)
+b = simulate_batch([arm, arm], c, disturbance=[paper_disturbance(), constant([1.0, -2.0])],
+                   t_final=0.5, integrator=fix)
+after = rtsys.get_allocation_stats()
+assert r.status is Status.OK and list(b.status) == [Status.OK, Status.OK]
+np.testing.assert_array_equal(b.x[0], r.x)      # the shared disturbance's arm, per arm
+print(after.alloc - before.alloc, after.free - before.free)
+"""
+
+
+def test_a_law_that_allocates_is_called_from_a_loop_without_reference_counting():
+    """The MPC's law allocates its horizon; the arm loop calls it, compiled beforehand for
+    the loop's argument types, and counts no references itself (which cost the MPC's loop
+    3.8x).  What the law allocates it frees, on a shared and on per-arm disturbances
+    (numba's allocation counts, which only a process started with them on keeps)."""
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _ALLOCATING_LAW], capture_output=True, text=True,
+                       env=dict(os.environ, NUMBA_NRT_STATS="1"))
+    assert r.returncode == 0, r.stderr
+    made, freed = map(int, r.stdout.split())
+    assert made == freed and made >= 2 * 3 * 50      # two arrays a sample, 50 samples a run

@@ -56,6 +56,8 @@ def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, b
     (its state starting at ``law.z0``, or at ``z0 (B, n_states)``)."""
     nb = x0.shape[0]
     nx, nu = plant.n_x, plant.n_u
+    # C arrays (the same objects when they are): the types a called law is compiled for
+    ref, dist = np.ascontiguousarray(ref, dtype=float), np.ascontiguousarray(dist, dtype=float)
     nr = n // rec_every + (1 if n % rec_every == 0 else 2)
     t_rec = np.empty(nr)
     x_rec = np.full((nb, nr, nx), np.nan)     # nan after a divergence

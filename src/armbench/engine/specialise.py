@@ -18,11 +18,14 @@ a name that hashes its text and the source files of every function bound into it
 numba can cache it on disk and an edited law or plant gets a fresh copy; without a
 cache folder it is compiled in memory.
 
-A law that allocates nothing (compiled with ``_nrt=False``) gets a loop compiled
-without reference counting, with the law and the plant inlined into it: a call to a
-compiled function passes every array argument as a seven-to-nine-word structure,
-which costs more than a PID law.  Laws that allocate (exact fuzzy inference, MPC) are
-called as functions from a loop with reference counting.
+Every loop is compiled without reference counting.  A law that allocates nothing
+(compiled with ``_nrt=False``) is inlined into it, with the plant: a call to a compiled
+function passes every array argument as a seven-to-nine-word structure, which costs
+more than a PID law.  A law that allocates (MPC) is called as a function, compiled
+beforehand for the loop's argument types with reference counting of its own
+(:func:`_law_binding`).  Compiled with reference counting, the loop paid two atomic
+operations for every array each inlined helper takes, at every step: the MPC's loop ran
+1.6M plant-steps/s against 5.9M for a sampled PID law, the same loop.
 """
 
 from __future__ import annotations
@@ -202,8 +205,26 @@ def _once(key: tuple, make: Callable[[], object]):
 
 
 def _law_binding(law) -> tuple[object, bool]:
+    """The law as the loop calls it, and whether it allocates nothing.  A law that
+    allocates is compiled here, for the types the loop passes it (:func:`law_signature`):
+    numba would otherwise compile it inside the loop's compilation, under the loop's
+    options, which leave no allocation."""
     free = nrt_free(law.kernel)
-    return (inlined(law.kernel) if free else law.kernel), free
+    if free:
+        return inlined(law.kernel), True
+    law.kernel.compile(law_signature(law))
+    return law.kernel, False
+
+
+def law_signature(law) -> tuple:
+    """The types the arm loop calls a law with: ``t``, then its one-arm work buffers (1-d
+    C arrays) but ``params`` (the law's own) and the reference and disturbance programs
+    (2-d C arrays: :func:`armbench.engine.compiled.run_compiled` makes them so)."""
+    from numba import typeof, types
+
+    a1 = types.Array(types.float64, 1, "C")
+    a2 = types.Array(types.float64, 2, "C")
+    return (types.float64, a1, a1, a1, a1, a1, typeof(law.params), a2, a2, a1, a1, a1)
 
 
 def _plant_bindings(plant) -> tuple[dict[str, object], dict[str, str]]:
@@ -242,9 +263,8 @@ def loop_for(plant, law):
     """The arm-by-arm loop (:func:`armbench.engine.loop.run_batch`) for a plant kernel and a
     compiled law."""
     def make():
-        fn, free = _law_binding(law)
-        nrt = ", _nrt=False" if free else ""
-        deco = (f'@njit(cache=True, error_model="numpy", nogil=True{nrt}, '
+        fn, _ = _law_binding(law)
+        deco = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
                 'pipeline_class=NoAliasCompiler)\n')
         hooks, aliases = _plant_bindings(plant)
         templates = (_loop.PLAIN_PLANT if aliases else ()) + _loop.LOOP_TEMPLATES
