@@ -18,12 +18,12 @@ a name that hashes its text and the source files of every function bound into it
 numba can cache it on disk and an edited law or plant gets a fresh copy; without a
 cache folder it is compiled in memory.
 
-Every loop is compiled without reference counting.  A law that allocates nothing
-(compiled with ``_nrt=False``) is inlined into it, with the plant: a call to a compiled
-function passes every array argument as a seven-to-nine-word structure, which costs
-more than a PID law.  A law that allocates (MPC) is called as a function, compiled
-beforehand for the loop's argument types with reference counting of its own
-(:func:`_law_binding`).  Compiled with reference counting, the loop paid two atomic
+The arm loops and the lane loops are compiled without reference counting.  A law that
+allocates nothing (compiled with ``_nrt=False``) is inlined into them, with the plant: a
+call to a compiled function passes every array argument as a seven-to-nine-word
+structure, which costs more than a PID law.  A law that allocates (MPC) is called as a
+function, compiled beforehand for the arm loop's argument types (:func:`law_signature`)
+with reference counting of its own.  Compiled with reference counting, the loop paid two atomic
 operations for every array each inlined helper takes, at every step: the MPC's loop ran
 1.6M plant-steps/s against 5.9M for a sampled PID law, the same loop.
 """
@@ -205,15 +205,10 @@ def _once(key: tuple, make: Callable[[], object]):
 
 
 def _law_binding(law) -> tuple[object, bool]:
-    """The law as the loop calls it, and whether it allocates nothing.  A law that
-    allocates is compiled here, for the types the loop passes it (:func:`law_signature`):
-    numba would otherwise compile it inside the loop's compilation, under the loop's
-    options, which leave no allocation."""
+    """The law as a loop binds it (inlined where it allocates nothing), and whether it
+    allocates nothing."""
     free = nrt_free(law.kernel)
-    if free:
-        return inlined(law.kernel), True
-    law.kernel.compile(law_signature(law))
-    return law.kernel, False
+    return (inlined(law.kernel) if free else law.kernel), free
 
 
 def law_signature(law) -> tuple:
@@ -263,7 +258,9 @@ def loop_for(plant, law):
     """The arm-by-arm loop (:func:`armbench.engine.loop.run_batch`) for a plant kernel and a
     compiled law."""
     def make():
-        fn, _ = _law_binding(law)
+        fn, free = _law_binding(law)
+        if not free:    # compiled here: inside the loop's compilation numba would compile
+            law.kernel.compile(law_signature(law))  # it under the loop's options (no NRT)
         deco = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
                 'pipeline_class=NoAliasCompiler)\n')
         hooks, aliases = _plant_bindings(plant)
