@@ -213,7 +213,7 @@ def paper(
 
             early: dict = {}
             _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
-            report = _Background("armbench.report")     # matplotlib, while the runs run
+            report = _Background("armbench.report.write")   # matplotlib, while the runs run
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                  on_step=tick, done=early, on_started=report.start)
             write_paper_outputs = report.module().write_paper_outputs   # before any fork
