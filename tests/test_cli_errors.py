@@ -199,10 +199,12 @@ def test_report_tables_import_without_matplotlib():
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", "import sys, armbench.cli, armbench.report.tables; "
-                        "print(any(m.startswith('matplotlib') for m in sys.modules))"],
-                       capture_output=True, text=True)
-    assert r.stdout.strip() == "False", r.stderr
+    code = ("import importlib, sys, armbench.cli, armbench.report.tables\n"
+            "print(any(m.startswith('matplotlib') for m in sys.modules))\n"
+            "importlib.import_module(armbench.cli.REPORT_WRITERS)\n"
+            "print('matplotlib.pyplot' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.split() == ["False", "True"], r.stderr     # and the writers load it
 
 
 def test_background_import_raises_its_error_where_the_module_is_taken():

@@ -140,6 +140,11 @@ def _paper_compare(trials: int, seed: int, prog, task):
     return doc, tmp / "compare"
 
 
+#: The module ``armbench paper`` imports while its runs run: the report's writers, which
+#: load matplotlib (about 0.35 s).
+REPORT_WRITERS = "armbench.report.write"
+
+
 class _Background:
     """A module imported in a thread: :meth:`start` begins it (call it where no process
     will be forked from this one until :meth:`module`, which waits for it: a fork copies
@@ -213,7 +218,7 @@ def paper(
 
             early: dict = {}
             _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
-            report = _Background("armbench.report.write")   # matplotlib, while the runs run
+            report = _Background(REPORT_WRITERS)     # matplotlib, while the runs run
             st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                  on_step=tick, done=early, on_started=report.start)
             write_paper_outputs = report.module().write_paper_outputs   # before any fork
