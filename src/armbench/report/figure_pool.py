@@ -48,9 +48,11 @@ def _one(i: int) -> int:
 
 
 
-def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
+def draw(jobs: Sequence[Job], workers: int | None = None,
+         meanwhile: Callable[[], None] | None = None) -> None:
     """Build and save every job's figure (see the module docstring); ``workers``: at most
-    this many processes (default: the cores)."""
+    this many processes (default: the cores).  ``meanwhile()`` runs here while the
+    workers draw (or first, where there are none)."""
     import multiprocessing as mp
 
     global _JOBS
@@ -58,13 +60,18 @@ def draw(jobs: Sequence[Job], workers: int | None = None) -> None:
     _JOBS = list(jobs)
     try:
         if n <= 1 or "fork" not in mp.get_all_start_methods():
+            if meanwhile is not None:
+                meanwhile()
             for i in range(len(_JOBS)):
                 _one(i)
             return
         pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
         done = False
         try:
-            for _ in pool.imap_unordered(_one, range(len(_JOBS))):
+            drawn = pool.imap_unordered(_one, range(len(_JOBS)))
+            if meanwhile is not None:
+                meanwhile()
+            for _ in drawn:
                 pass
             done = True
         finally:

@@ -99,8 +99,11 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             (stage / "table3.md").write_text(_table3_md(st))
             (stage / "table4.md").write_text(_table4_md(st))
         (stage / "scenario.toml").write_text(st.scenario.to_toml())
-        for n, r in st.main.items():
-            write_timeseries(stage / f"timeseries_{n}.csv", r)
+
+        def series() -> None:
+            for n, r in st.main.items():
+                write_timeseries(stage / f"timeseries_{n}.csv", r)
+
         written, compared = [], None
         if figures:
             fz_name = st.roles.get("fuzzy")
@@ -112,7 +115,9 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
                                                      transient=st.transient, queue=queue)]
             compared = write_comparison_figures(stage, st.main, "figures/comparison", queue)
-            draw(queue)
+            draw(queue, meanwhile=series)            # the time series while the figures draw
+        else:
+            series()
         blocks = build_blocks(st, figures=written, comparison_figures=compared)
         if compare is not None:
             import shutil
