@@ -259,8 +259,10 @@ def loop_for(plant, law):
     compiled law."""
     def make():
         fn, free = _law_binding(law)
-        if not free:    # compiled here: inside the loop's compilation numba would compile
-            law.kernel.compile(law_signature(law))  # it under the loop's options (no NRT)
+        if not free and getattr(law.kernel, "_can_compile", True):
+            # compiled here: inside the loop's compilation numba would compile it under the
+            # loop's options (no NRT); a law declared with signatures keeps its own
+            law.kernel.compile(law_signature(law))
         deco = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
                 'pipeline_class=NoAliasCompiler)\n')
         hooks, aliases = _plant_bindings(plant)
