@@ -156,3 +156,41 @@ def test_a_law_that_allocates_is_called_from_a_loop_without_reference_counting()
     assert r.returncode == 0, r.stderr
     made, freed = map(int, r.stdout.split())
     assert made == freed and made >= 2 * 3 * 50      # two arrays a sample, 50 samples a run
+
+
+def _pd_free(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    u[0] = p[0] * (xd[0] - x[0]) + p[1] * (xd[1] - x[1])
+    u[1] = p[2] * (xd[2] - x[2]) + p[3] * (xd[3] - x[3])
+
+
+def _pd_alloc(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    e = np.empty(4)
+    for i in range(4):
+        e[i] = xd[i] - x[i]
+    u[0] = p[0] * e[0] + p[1] * e[1]
+    u[1] = p[2] * e[2] + p[3] * e[3]
+
+
+def test_a_users_allocating_law_runs_as_an_inlined_one_would():
+    """A law that allocates, with or without its own declared signature, gives in the
+    loop exactly what the same arithmetic inlined does."""
+    from numba import njit
+
+    from armbench import CompiledLaw, TwoLinkArm
+    from armbench.controllers.base import CompiledController
+
+    a1, a2 = "float64[:]", "float64[:,:]"
+    sig = f"void(float64, {a1}, {a1}, {a1}, {a1}, {a1}, {a1}, {a2}, {a2}, {a1}, {a1}, {a1})"
+    kernels = (njit(_nrt=False)(_pd_free), njit(_pd_alloc), njit(sig)(_pd_alloc))
+    runs = []
+    for k in kernels:
+        class PD(CompiledController):
+            name = "pd"
+
+            def compiled(self, k=k):
+                return CompiledLaw(k, np.array([40.0, 4.0, 40.0, 4.0]), n_q=2)
+
+        r = simulate(TwoLinkArm(), PD(), t_final=0.3, integrator=RK4(1e-3, check=False))
+        runs.append(np.concatenate([r.x, r.u], axis=1))
+    for got in runs[1:]:
+        np.testing.assert_array_equal(got, runs[0])
