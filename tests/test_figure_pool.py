@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from armbench.report.figure_pool import draw  # noqa: E402
+from armbench.report.figure_pool import draw, save  # noqa: E402
 
 
 def _fig(k):
@@ -49,3 +49,47 @@ def test_an_error_in_a_figure_is_raised_here_and_no_worker_is_left(tmp_path, wor
     with pytest.raises(ValueError, match="no such data"):
         draw(jobs, workers=workers)
     assert not mp.active_children()
+
+
+def _laid_out():
+    fig, (a, b) = plt.subplots(2, 1, figsize=(4, 3))
+    t = np.linspace(0, 1, 300)
+    a.plot(t, np.cos(9 * t), label="cos")
+    b.plot(t, t ** 2)
+    a.set_title("a title")
+    b.set_xlabel("t (s)")
+    a.legend()
+    fig.tight_layout()
+    return fig
+
+
+def _counting_draws(fig):
+    n = [0]
+    draw_ = fig.draw
+
+    def counted(renderer):
+        n[0] += 1
+        return draw_(renderer)
+
+    fig.draw = counted
+    return n
+
+
+def test_save_draws_a_laid_out_figure_once_per_file_and_writes_what_savefig_writes(tmp_path):
+    plain, ours = _laid_out(), _laid_out()
+    n_plain, n_ours = _counting_draws(plain), _counting_draws(ours)
+    with matplotlib.rc_context({"svg.hashsalt": "armbench"}):
+        for fig, stem in ((plain, "plain"), (ours, "ours")):
+            saves = [(tmp_path / f"{stem}.png", {"dpi": 80}),
+                     (tmp_path / f"{stem}.svg", {"metadata": {"Date": None}})]
+            if fig is plain:
+                for path, kw in saves:
+                    fig.savefig(path, **kw)
+            else:
+                save(fig, saves)
+    assert n_plain[0] == 4          # matplotlib: a layout pass and a render for each file
+    assert n_ours[0] == 2
+    for ext in ("png", "svg"):
+        assert (tmp_path / f"plain.{ext}").read_bytes() == (tmp_path / f"ours.{ext}").read_bytes()
+    plt.close(plain)
+    plt.close(ours)

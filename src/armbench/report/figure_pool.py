@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .._system import cores
 
-__all__ = ["Job", "draw"]
+__all__ = ["Job", "draw", "save"]
 
 #: ``(build, saves)``: ``build()`` returns a matplotlib figure, which is saved to each
 #: ``(path, savefig keyword arguments)`` of ``saves``, then closed.
@@ -33,19 +33,36 @@ def _worker_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def save(fig, saves: Sequence[tuple[Path, dict]]) -> None:
+    """Save ``fig`` to each ``(path, savefig keyword arguments)`` of ``saves``, drawing it
+    once per file.
+
+    A figure laid out by ``fig.tight_layout()`` is left with a placeholder layout engine,
+    and matplotlib's ``savefig`` draws a figure that has any layout engine twice: once to
+    lay it out (text and ticks measured, nothing rendered), then to render it.  The
+    placeholder lays nothing out, so it is dropped first: the files are the same, and
+    each save costs one draw instead of two.
+    """
+    import matplotlib as mpl
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)
+    for path, kw in saves:
+        fig.savefig(path, **kw)
+
+
 def _one(i: int) -> int:
     import matplotlib.pyplot as plt
 
     build, saves = _JOBS[i]
     fig = build()
     try:
-        for path, kw in saves:
-            fig.savefig(path, **kw)
+        save(fig, saves)
     finally:
         plt.close(fig)
     return i
-
-
 
 
 def draw(jobs: Sequence[Job], workers: int | None = None,

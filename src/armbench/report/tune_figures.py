@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .figure_pool import save
+
 __all__ = ["history_figure", "pareto_figure"]
 
 _STYLE = {"ok": ("o", 1.0), "not_converged": ("s", 0.6), "diverged": ("x", 0.6),
@@ -41,7 +43,7 @@ def history_figure(df, path: Path, name: str) -> None:
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, format=path.suffix.lstrip(".").split(".")[-1] or "png", dpi=120)
+    save(fig, [(path, {"format": path.suffix.lstrip(".").split(".")[-1] or "png", "dpi": 120})])
     plt.close(fig)
 
 
@@ -68,5 +70,5 @@ def pareto_figure(frames: dict, path: Path, u_note: str = "") -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, format=path.suffix.lstrip(".") or "png", dpi=120)
+    save(fig, [(path, {"format": path.suffix.lstrip(".") or "png", "dpi": 120})])
     plt.close(fig)

@@ -257,6 +257,8 @@ def write_plots(df, folder) -> list:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..report.figure_pool import save
+
     folder.mkdir(parents=True, exist_ok=True)
     ctrls = list(dict.fromkeys(df["controller"]))
     paths = []
@@ -270,7 +272,7 @@ def write_plots(df, folder) -> list:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     p = folder / "iae_distribution.png"
-    fig.savefig(p, dpi=110)
+    save(fig, [(p, {"dpi": 110})])
     plt.close(fig)
     paths.append(p)
     piv = df.pivot(index="sample", columns="controller", values="iae_pos")
@@ -286,7 +288,7 @@ def write_plots(df, folder) -> list:
             ax.set_xlabel(f"paired difference of {position_label(df)}")
         fig.tight_layout()
         p = folder / "paired_differences.png"
-        fig.savefig(p, dpi=110)
+        save(fig, [(p, {"dpi": 110})])
         plt.close(fig)
         paths.append(p)
     return paths
