@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import ast
 import builtins
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -71,8 +72,11 @@ class NoAliasCompiler(Compiler):
         return super().define_pipelines()
 
 
+@functools.cache
 def _source_of(fn) -> str:
-    """The function's source and that of its whole file (which holds its callees)."""
+    """The function's source and that of its whole file (which holds its callees); read
+    once per function and process, as :func:`_template_source` and
+    :func:`_template_globals` (several loops are built from the same functions)."""
     py = getattr(fn, "py_func", fn)
     try:
         return inspect.getsource(py) + Path(inspect.getsourcefile(py)).read_text()
@@ -95,15 +99,28 @@ def inlined(fn):
     return njit(inline="always", error_model="numpy")(fn.py_func)
 
 
-def _template_globals(fn) -> set[str]:
+@functools.cache
+def _header_names() -> frozenset[str]:
+    """The names the generated modules' header imports."""
+    return frozenset((a.asname or a.name).split(".")[0] for node in ast.walk(ast.parse(_HEADER))
+                     if isinstance(node, (ast.Import, ast.ImportFrom)) for a in node.names)
+
+
+@functools.cache
+def _template_source(fn) -> str:
+    return textwrap.dedent(inspect.getsource(fn))
+
+
+@functools.cache
+def _template_globals(fn) -> frozenset[str]:
     """The global names a template function reads (not the attributes it uses)."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    tree = ast.parse(_template_source(fn))
     local = set(inspect.signature(fn).parameters)
     for node in ast.walk(tree):
         if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
             local.add(node.id)
     loads = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
-    return {n for n in loads - local if not hasattr(builtins, n)}
+    return frozenset(n for n in loads - local if not hasattr(builtins, n))
 
 
 def build_module(name: str, templates: Iterable[Callable], entry: str,
@@ -121,17 +138,12 @@ def build_module(name: str, templates: Iterable[Callable], entry: str,
     parts += [f"{k} = {int(v)}\n" for k, v in constants.items()]
     for fn in templates:
         parts.append("\n\n" + (decorator if fn.__name__ == entry else _INLINE))
-        parts.append(textwrap.dedent(inspect.getsource(fn)))
+        parts.append(_template_source(fn))
     if aliases:
         parts.append("\n\n" + "".join(f"{k} = {v}\n" for k, v in aliases.items()))
     text = "".join(parts)
-    tree = ast.parse(text)
-    defined = set(bound) | set(constants) | set(aliases)
-    for node in ast.walk(tree):
-        if isinstance(node, ast.FunctionDef):
-            defined.add(node.name)
-        elif isinstance(node, (ast.Import, ast.ImportFrom)):
-            defined.update((a.asname or a.name).split(".")[0] for a in node.names)
+    defined = (set(bound) | set(constants) | set(aliases) | _header_names()
+               | {fn.__name__ for fn in templates})
     for fn in templates:
         missing = sorted(_template_globals(fn) - defined)
         if missing:
