@@ -93,3 +93,21 @@ def test_save_draws_a_laid_out_figure_once_per_file_and_writes_what_savefig_writ
         assert (tmp_path / f"plain.{ext}").read_bytes() == (tmp_path / f"ours.{ext}").read_bytes()
     plt.close(plain)
     plt.close(ours)
+
+
+def test_save_keeps_a_real_layout_engine(tmp_path):
+    """Only the placeholder that ``tight_layout`` leaves is dropped: a figure laid out by
+    constrained layout is still laid out when saved, as ``savefig`` does it."""
+    def build():
+        fig, (a, b) = plt.subplots(1, 2, figsize=(4, 2), layout="constrained")
+        a.plot([0, 1], [0, 1])
+        b.set_ylabel("a long label that needs room")
+        return fig
+
+    plain, ours = build(), build()
+    plain.savefig(tmp_path / "plain.png", dpi=60)
+    save(ours, [(tmp_path / "ours.png", {"dpi": 60})])
+    assert ours.get_layout_engine().__class__.__name__ == "ConstrainedLayoutEngine"
+    assert (tmp_path / "plain.png").read_bytes() == (tmp_path / "ours.png").read_bytes()
+    plt.close(plain)
+    plt.close(ours)
