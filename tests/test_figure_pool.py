@@ -111,3 +111,31 @@ def test_save_keeps_a_real_layout_engine(tmp_path):
     assert (tmp_path / "plain.png").read_bytes() == (tmp_path / "ours.png").read_bytes()
     plt.close(plain)
     plt.close(ours)
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
+def test_workers_fork_with_this_process_objects_out_of_the_collectors_reach():
+    """``forking()``: a worker's full collection walks only what it made; here, after the
+    fork, every object is back with the collector, and a caller's own freeze is kept."""
+    import gc
+    import os
+
+    from armbench._system import forking
+
+    def child_sees_frozen() -> bool:
+        with forking():
+            pid = os.fork()
+            if pid == 0:                               # the worker
+                os._exit(0 if gc.get_freeze_count() > 0 else 1)
+        _, code = os.waitpid(pid, 0)
+        return os.waitstatus_to_exitcode(code) == 0
+
+    assert gc.get_freeze_count() == 0
+    assert child_sees_frozen()
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        n = gc.get_freeze_count()
+        assert child_sees_frozen() and gc.get_freeze_count() >= n
+    finally:
+        gc.unfreeze()

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .._system import cores
+from .._system import cores, forking
 
 __all__ = ["Job", "draw", "save"]
 
@@ -82,7 +82,8 @@ def draw(jobs: Sequence[Job], workers: int | None = None,
             for i in range(len(_JOBS)):
                 _one(i)
             return
-        pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
+        with forking():
+            pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
         done = False
         try:
             drawn = pool.imap_unordered(_one, range(len(_JOBS)))

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .._system import cores
+from .._system import cores, forking
 
 __all__ = ["Item", "items_for", "warm"]
 
@@ -112,7 +112,8 @@ def warm(items: list[Item], processes: int | None = None,
                                                         [e[0] for e in extra]))
         with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as pool:
             # the longest first, so that the last to finish is not a long one started late
-            futs = {pool.submit(touch, it): it[2] for it in sorted(items, key=_compile_rank)}
+            with forking():
+                futs = {pool.submit(touch, it): it[2] for it in sorted(items, key=_compile_rank)}
             futs.update({pool.submit(_timed, fn, args): label for label, fn, args in extra})
             after: dict = {}            # follow-up future -> (key, label)
             done = 0
