@@ -74,6 +74,9 @@ class Result:
     flags: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ("q1", "q1dot", "q2", "q2dot")
     input_names: tuple[str, ...] = ("u1", "u2")
+    #: The runs to shorter final times asked for with it (``simulate``'s ``prefixes``),
+    #: by final time.
+    prefixes: dict[float, Result] = field(default_factory=dict)
 
     @property
     def e(self) -> np.ndarray:

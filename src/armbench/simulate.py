@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -84,6 +84,8 @@ class BatchResult:
     diagnose: Callable[[dict[str, np.ndarray]], list[tuple[str, str]]] | None = None
     state_names: tuple[str, ...] = ("q1", "q1dot", "q2", "q2dot")
     input_names: tuple[str, ...] = ("u1", "u2")
+    #: The runs to the shorter final times asked for (``prefixes``), by final time.
+    prefixes: dict[float, BatchResult] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.status)
@@ -100,7 +102,8 @@ class BatchResult:
                       None if math.isnan(self.diverged_at[i]) else float(self.diverged_at[i]),
                       self.convergence[i], m, dict(self.timing),
                       tuple(w for _, w in found), tuple(f for f, _ in found),
-                      self.state_names, self.input_names)
+                      self.state_names, self.input_names,
+                      {tp: b[i] for tp, b in self.prefixes.items()})
 
 
 @dataclass(frozen=True)
@@ -198,10 +201,25 @@ def _check_law(controller, law, kernel: PlantKernel) -> None:
                          f"the plant has {kernel.n_u}")
 
 
+def _check_prefixes(prefixes, t_final: float) -> tuple[float, ...]:
+    try:
+        pre = tuple(float(v) for v in prefixes)
+    except (TypeError, ValueError):
+        raise ValueError(f"prefixes: must be final times (s), got {prefixes!r}") from None
+    for v in pre:
+        if not (math.isfinite(v) and 0 < v < t_final):
+            raise ValueError(f"prefixes: each must be > 0 and < t_final ({t_final:g} s), "
+                             f"got {v:g}")
+    if len(set(pre)) != len(pre):
+        raise ValueError(f"prefixes: each final time once, got {list(pre)}")
+    return tuple(sorted(pre))
+
+
 def simulate_batch(plants, controller: Controller, reference: Signal | None = None,
                    disturbance: Signal | Sequence[Signal] | None = None, t_final: float = 15.0,
                    *, x0=None, integrator: RK4 | AutoRK4 | None = None,
-                   record_dt: float | None = 1e-3) -> BatchResult:
+                   record_dt: float | None = 1e-3, prefixes: Sequence[float] = ()
+                   ) -> BatchResult:
     """Simulate ``B`` arms under one controller design.
 
     Parameters
@@ -226,9 +244,17 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     record_dt:
         Spacing of the recorded trajectories (s), rounded to a multiple of the step;
         ``None`` records every step.  Metrics always use every step.
+    prefixes:
+        Shorter final times (s) to run to as well: ``result.prefixes[tp]`` is the result
+        with ``t_final = tp`` (every number the same to the last bit, its own step-halving
+        check), read off the full run as it passes ``tp`` at each step the two checks
+        share, so it costs little more than the full run (run by itself where it cannot
+        be read off: a controller without a compiled law, the lane loop, or a step the
+        full run's check did not try).
     """
     if not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final: must be a number > 0 s, got {t_final!r}")
+    pre = _check_prefixes(prefixes, t_final)
     integrator = integrator if integrator is not None else AutoRK4()
     _check_api(controller, integrator, record_dt)
     pl = _as_plants(plants)
@@ -259,26 +285,60 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     if hasattr(controller, "bind"):
         controller.bind(reference, dists[0] if len(dists) == 1 else None)
 
-    def run(h: float) -> Raw:
-        n = _ratio(t_final, h, "integrator.step (t_final)")
+    def run(h: float, t_end: float = t_final, cuts: tuple[float, ...] = ()):
+        n = _ratio(t_end, h, "integrator.step (t_final)")
         rec_every = 1 if record_dt is None else max(1, round(record_dt / h))
         sps = _ratio(ts, h, "integrator.step (controller sample_time)") if ts > 0 else 1
         if law is None:
-            return run_python(controller, kernel, x0, p, reference, dists, dprog, h, n,
-                              rec_every, integrator.bound)
+            raw = run_python(controller, kernel, x0, p, reference, dists, dprog, h, n,
+                             rec_every, integrator.bound)
+            return (raw, [None] * len(cuts)) if cuts else raw
         if ts == 0:
             mode = _loop.CONTINUOUS
         else:
             mode = _loop.DISCRETE if law.discrete else _loop.SAMPLED
-        raw = run_compiled(kernel, law, mode, sps, ts, x0, p, ref, dprog, h, n, rec_every,
-                           integrator.bound, lanes=LANES)
-        raw.controller_step_s = time_law(kernel, law, raw, ref, dprog)
+        steps = tuple(_ratio(tp, h, "integrator.step (prefixes)") for tp in cuts)
+        out = run_compiled(kernel, law, mode, sps, ts, x0, p, ref, dprog, h, n, rec_every,
+                           integrator.bound, lanes=LANES, splits=steps if cuts else None)
+        for raw in (out[0], *out[1]) if cuts else (out,):
+            if raw is not None:
+                raw.controller_step_s = time_law(kernel, law, raw, ref, dprog)
+        return out
+
+    parts: dict[float, list[Raw | None]] = {}     # by step: the prefixes read off the full run
+
+    def run_full(h: float) -> Raw:
+        if not pre:
+            return run(h)
+        raw, parts[h] = run(h, t_final, pre)
         return raw
 
-    wall0 = time.perf_counter()
+    def run_prefix(c: int) -> Callable[[float], Raw]:
+        def one(h: float) -> Raw:
+            got = parts.get(h, [None] * len(pre))[c]
+            return got if got is not None else run(h, pre[c])
+        return one
+
     _check_size(integrator.steps(), t_final, record_dt, nb, law is None,
                 len(getattr(controller, "signal_names", ())), nx, nu)
-    h, raw, convs, status = run_halving(integrator, run, nx, nu)
+    wall0 = time.perf_counter()
+    out = _batch_result(controller, pl, run_halving(integrator, run_full, nx, nu), t_final,
+                        wall0)
+    for c, tp in enumerate(pre):
+        wall0 = time.perf_counter()
+        out.prefixes[tp] = _batch_result(controller, pl,
+                                         run_halving(integrator, run_prefix(c), nx, nu), tp,
+                                         wall0, read_off=t_final)
+    return out
+
+
+def _batch_result(controller, pl: _Plants, halving, t_final: float, wall0: float,
+                  read_off: float | None = None) -> BatchResult:
+    """A :class:`BatchResult` from :func:`.engine.halving.run_halving`'s result;
+    ``read_off``: the final time of the run it was read off (``timing["read_off_s"]``: its
+    wall time then counts only what it did not share)."""
+    h, raw, convs, status = halving
+    nx, nu = pl.kernel.n_x, pl.kernel.n_u
     wall = time.perf_counter() - wall0
     mets = {}
     for name, (o, k) in _loop.metric_layout(nx, nu).items():
@@ -289,6 +349,8 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     sig = {nm: raw.s[:, :, i] for i, nm in enumerate(names)}
     timing = {"wall_s": wall, "controller_step_s": raw.controller_step_s,
               "steps_per_run": float(round(t_final / h))}
+    if read_off is not None:
+        timing["read_off_s"] = float(read_off)
     return BatchResult(controller.name, raw.t, raw.x, raw.xd, raw.u, raw.d, sig, status, h,
                        raw.t_div, convs, mets, timing, getattr(controller, "diagnose", None),
                        pl.state_names, pl.input_names)
@@ -296,7 +358,8 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
 
 def simulate(plant=None, controller: Controller | None = None, reference: Signal | None = None,
              disturbance: Signal | None = None, t_final: float = 15.0, *, x0=None,
-             integrator: RK4 | AutoRK4 | None = None, record_dt: float | None = 1e-3) -> Result:
+             integrator: RK4 | AutoRK4 | None = None, record_dt: float | None = 1e-3,
+             prefixes: Sequence[float] = ()) -> Result:
     """Simulate one arm in closed loop and return a :class:`~armbench.results.Result`.
 
     See :func:`simulate_batch` for the parameters; ``plant`` defaults to the paper's arm.
@@ -305,5 +368,5 @@ def simulate(plant=None, controller: Controller | None = None, reference: Signal
         raise ValueError("controller: required")
     plant = plant if plant is not None else TwoLinkArm()
     br = simulate_batch(plant, controller, reference, disturbance, t_final, x0=x0,
-                        integrator=integrator, record_dt=record_dt)
+                        integrator=integrator, record_dt=record_dt, prefixes=prefixes)
     return br[0]

@@ -50,28 +50,48 @@ def lanes_apply(plant, law, mode: int, p: np.ndarray, enabled: bool) -> bool:
             and plant.lane.applies(p))
 
 
+def _records(nb: int, nr: int, nx: int, nu: int, nd: int, nsig: int) -> tuple:
+    """``t, x, xd, u, d, s`` record buffers of ``nr`` rows (``nan`` where never written:
+    after a divergence)."""
+    return (np.empty(nr), np.full((nb, nr, nx), np.nan), np.zeros((nr, nx)),
+            np.full((nb, nr, nu), np.nan), np.zeros((nd, nr, nu)), np.full((nb, nr, nsig), np.nan))
+
+
+def _n_records(n: int, rec_every: int) -> int:
+    """Rows a run of ``n`` steps records: every ``rec_every``-th step and the last."""
+    return n // rec_every + (1 if n % rec_every == 0 else 2)
+
+
 def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, bound,
-                 lanes: bool = True, t0: float = 0.0, z0: np.ndarray | None = None) -> Raw:
+                 lanes: bool = True, t0: float = 0.0, z0: np.ndarray | None = None,
+                 splits: tuple[int, ...] | None = None) -> Raw | tuple[Raw, list[Raw | None]]:
     """Integrate the arms ``x0 (B, NX)`` with parameters ``p (B, n_params)`` under ``law``
-    (its state starting at ``law.z0``, or at ``z0 (B, n_states)``)."""
+    (its state starting at ``law.z0``, or at ``z0 (B, n_states)``).
+
+    ``splits`` (steps, increasing, each ``0 < k < n``): also the runs of ``k`` steps, read
+    off this one as it passes (the arm loop runs to the step, a copy of its state ends a
+    run there, and the original goes on); returns ``(run, [run of k steps, ...])``, each
+    the same to the last bit as ``run_compiled`` with ``n = k``, or ``None`` where the
+    lane loop runs (it does not stop part way: such a run is then made by itself)."""
     nb = x0.shape[0]
     nx, nu = plant.n_x, plant.n_u
     # C arrays (the same objects when they are): the types a called law is compiled for
     ref, dist = np.ascontiguousarray(ref, dtype=float), np.ascontiguousarray(dist, dtype=float)
-    nr = n // rec_every + (1 if n % rec_every == 0 else 2)
-    t_rec = np.empty(nr)
-    x_rec = np.full((nb, nr, nx), np.nan)     # nan after a divergence
-    xd_rec = np.zeros((nr, nx))
-    u_rec = np.full((nb, nr, nu), np.nan)
-    d_rec = np.zeros((dist.shape[0], nr, nu))
-    s_rec = np.full((nb, nr, law.n_signals), np.nan)
+    nr = _n_records(n, rec_every)
+    nd, nsig = dist.shape[0], law.n_signals
+    t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec = recs = _records(nb, nr, nx, nu, nd, nsig)
     metrics = np.zeros((nb, _loop.n_metrics(nx, nu)))
     status = np.zeros(nb, dtype=np.int64)
     t_div = np.zeros(nb)
     if z0 is None:
         z0 = np.ascontiguousarray(np.tile(law.z0, (nb, 1)).reshape(nb, law.n_states))
+    cuts = tuple(splits or ())
+    if any(not 0 < k < n for k in cuts) or list(cuts) != sorted(set(cuts)):
+        raise ValueError(f"splits: must be increasing steps between 0 and {n} (exclusive), "
+                         f"got {cuts}")
     use = nb >= LANE_MIN_ARMS and lanes_apply(plant, law, mode, p, lanes)
     fn = lanes_for(plant, law) if use else None
+    parts: list[Raw | None] = [None] * len(cuts)
     if fn is not None:
         # groups of arms small enough for the processor's cache, each run over all steps
         stride = _lanes.lane_offsets(plant.n_params, metrics.shape[1])["LANE_STRIDE"]
@@ -87,12 +107,29 @@ def run_compiled(plant, law, mode, sps, ts, x0, p, ref, dist, h, n, rec_every, b
     else:
         ws = _loop.workspace(nb, law.n_states, law.n_signals, p.shape[1], plant.n_q, nu,
                              plant.n_work, dist.shape[0])
-        ir = loop_for(plant, law)(law.params, law.n_states, law.n_signals, mode, sps, ts, x0, z0,
-                                  p, ref, dist, t0, h, n, rec_every, bound, t_rec, x_rec, xd_rec,
-                                  u_rec, d_rec, s_rec, metrics, status, t_div, ws)
+        loop = loop_for(plant, law)
+        head = (law.params, law.n_states, law.n_signals, mode, sps, ts, x0, z0, p, ref, dist, t0,
+                h)
+        k, ir = 0, 0
+        for c, cut in enumerate(cuts):
+            ir = loop(*head, n, k, cut, ir, rec_every, bound, *recs, metrics, status, t_div, ws)
+            k = cut
+            # the run that ends here: its end point, on copies of everything
+            end = _records(nb, 1, nx, nu, nd, nsig)
+            m2, st2, td2 = metrics.copy(), status.copy(), t_div.copy()
+            if loop(*head, cut, cut, cut + 1, 0, rec_every, bound, *end, m2, st2, td2,
+                    tuple(a.copy() for a in ws)) != 1:
+                raise RuntimeError("the loop did not record the end of a split run")
+            rows = [np.concatenate((a[..., :ir, :], b), axis=-2) if a.ndim > 1
+                    else np.r_[a[:ir], b] for a, b in zip(recs, end, strict=True)]
+            if rows[0].size != _n_records(cut, rec_every):
+                raise RuntimeError("a split run recorded the wrong number of instants")
+            parts[c] = Raw(*rows, m2, st2, td2, math.nan)
+        ir = loop(*head, n, k, n + 1, ir, rec_every, bound, *recs, metrics, status, t_div, ws)
     if ir != nr:
         raise RuntimeError(f"the loop recorded {ir} instants, {nr} expected")
-    return Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
+    raw = Raw(t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, math.nan)
+    return raw if splits is None else (raw, parts)
 
 
 def time_law(plant, law, raw: Raw, ref, dist, reps: int = 256) -> float:

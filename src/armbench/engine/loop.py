@@ -149,9 +149,18 @@ def workspace(nb: int, nz: int, nsig: int, npar: int, nq: int, nu: int, nwork: i
             z(npar), z(max(nwork, 1)), z(nu))
 
 
-def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps, rec_every,
-              bound, t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status, t_div, ws):
+def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps, k_from, k_to,
+              ir0, rec_every, bound, t_rec, x_rec, xd_rec, u_rec, d_rec, s_rec, metrics, status,
+              t_div, ws):
     """Integrate ``B`` arms over ``n_steps`` steps of size ``h``; see the module docstring.
+
+    A call does the steps ``k_from <= k < k_to`` of the run (``0`` and ``n_steps + 1``: all
+    of it; step ``n_steps`` only scores and records the end point) and returns the next
+    record row, from ``ir0``.  A call from ``k_from > 0`` goes on where a call that stopped
+    there left the arms, the metrics, the records and ``ws``, so a run made of several
+    calls is the same run to the last bit; and a call of step ``k`` alone with ``n_steps
+    = k``, on copies of that state, ends the run there, as a run of ``k`` steps would
+    (``engine.compiled.run_compiled``'s ``split``).
 
     Shapes: ``x0 (B, NX)``, ``z0 (B, nz)``, ``p (B, n_params)``, ``ref (n, 9)``,
     ``dist (Bd, n, 9)`` with ``Bd`` 1 (shared) or ``B``; outputs ``x_rec (B, R, NX)``,
@@ -167,18 +176,19 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
     ny = NX + nz if mode == CONTINUOUS else NX
     (y, uh, up, sh, dg, xa, za, xs, zs, xd0, xd1, xd2, ad0, ad1, ad2, dd0, dd1, dd2,
      v, dv, dvd, ks, xdt, adt, ddt, u, ua, zo, sg, e, xdot, pb, pw, us) = ws
-    for b in range(nb):
-        for i in range(NX):
-            y[b, i] = x0[b, i]
-        for c in range(nz):
-            y[b, NX + c] = z0[b, c]
-        status[b] = OK
-        t_div[b] = math.nan
-        for c in range(metrics.shape[1]):
-            metrics[b, c] = 0.0
+    if k_from == 0:
+        for b in range(nb):
+            for i in range(NX):
+                y[b, i] = x0[b, i]
+            for c in range(nz):
+                y[b, NX + c] = z0[b, c]
+            status[b] = OK
+            t_div[b] = math.nan
+            for c in range(metrics.shape[1]):
+                metrics[b, c] = 0.0
     distb = dist[0]
-    ir = 0
-    for k in range(n_steps + 1):
+    ir = ir0
+    for k in range(k_from, k_to):
         t = t0 + k * h
         tn = t0 + (k + 1) * h
         last = k == n_steps

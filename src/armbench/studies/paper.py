@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._system import forking
 from ..controllers.mpc import MPC
 from ..integrators import RK4
 from ..plants.linearize import jacobian, paper_model
@@ -49,6 +50,8 @@ TORQUE_LIMIT = 200.0
 ROBUSTNESS_SAMPLES = 200
 #: Finite-difference perturbation the paper's eq. (6) A matrix is explained by.
 FD_EPS = 1e-5
+#: Final time of the shorter runs (s): the other reading of the unstated final time (SPEC).
+SHORT_T = 10.0
 
 
 def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
@@ -129,13 +132,14 @@ def _ctrl(sc: Scenario, name: str):
     raise KeyError(name)
 
 
-def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None, x0=None):
+def _sim(sc: Scenario, ctrl, *, t_final=None, disturbance=None, integrator=None, x0=None,
+         prefixes=()):
     return simulate(sc.plant.build(), ctrl, sc.reference.build(),
                     sc.disturbance.build() if disturbance is None else disturbance,
                     sc.t_final if t_final is None else t_final,
                     x0=sc.x0 if x0 is None else x0,
                     integrator=integrator if integrator is not None else sc.integrator.build(),
-                    record_dt=sc.integrator.record_dt)
+                    record_dt=sc.integrator.record_dt, prefixes=prefixes)
 
 
 def friction_explained_A(B_velocity, fv, fc, eps: float = FD_EPS) -> np.ndarray:
@@ -204,7 +208,7 @@ def _job(scenario: dict, kind: str, name: str, opts: dict):
         integ = RK4(0.01, True, sc.integrator.rtol, sc.integrator.atol, sc.integrator.bound)
     return _sim(sc, ctrl, t_final=opts.get("t_final"),
                 disturbance=zero() if kind in ("undisturbed", "transient") else None,
-                integrator=integ, x0=opts.get("x0"))
+                integrator=integ, x0=opts.get("x0"), prefixes=opts.get("prefixes", ()))
 
 
 def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
@@ -224,8 +228,9 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
 
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futs = {pool.submit(_job, sc.to_dict(), kind, name, opts): key
-                for key, kind, name, opts in jobs}      # forks every worker (fork start)
+        with forking():
+            futs = {pool.submit(_job, sc.to_dict(), kind, name, opts): key
+                    for key, kind, name, opts in jobs}      # forks every worker (fork start)
         if started is not None:
             started()
         for f in as_completed(futs):
@@ -237,8 +242,13 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
 def _cost_rank(kind: str, ctype: str) -> tuple[int, int]:
     """Sort key of a run by its expected cost, largest first: the sampled MPCs and the
     full-length runs under step halving before the short ones and ode4 at 0.01 s.  The
-    forensics go first: on a first run they compile a kernel of their own (about 3 s)."""
-    by_kind = {"forensics": -1, "mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3,
+    forensics go first: on a first run they compile a kernel of their own (about 3 s).
+    Then the fuzzy run without the disturbance, the study's longest by far (1.8 s warm,
+    a third of all the runs: it halves to the finest step, docs/numerics.md): started
+    any later, it ends alone while the other workers wait."""
+    if (kind, ctype) == ("undisturbed", "fuzzy"):
+        return -1, 0
+    by_kind = {"forensics": -2, "mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3,
                "transient": 4, "simulink": 5}
     by_type = {"mpc": 0, "ltv_mpc": 0, "offset_free_mpc": 0, "fuzzy": 1}
     return by_kind.get(kind, 2), by_type.get(ctype, 2)
@@ -250,7 +260,11 @@ def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> 
     alone (its runs, and the MPC variants for the MPC; nothing else is built)."""
     names = [c.name for c in sc.controllers if only is None or c.name == only]
     roles, _ = paper_roles(sc)
-    jobs: list[tuple] = [(n, "main", n, {}) for n in names]
+    t_short = SHORT_T if variants and sc.t_final > SHORT_T else None
+    # the T = 10 s run of each controller is read off its main run (``simulate``'s
+    # ``prefixes``: the same numbers as a run of its own, for next to nothing)
+    jobs: list[tuple] = [(n, "main", n, {"prefixes": [t_short]} if t_short else {})
+                         for n in names]
     if len(sc.x0) == len(TRANSIENT_X0):      # the transient behind fast tracking, overshoot
         for n in roles.values():
             if only is None or n == only:
@@ -269,10 +283,7 @@ def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> 
                               ("mpc_ltv_rest_preview", dict(model="ltv_rest",
                                                             disturbance="preview"))):
                 jobs.append((("variant", vname), "mpc_variant", vname, {"mpc": {**mpc_kw, **kw}}))
-        t_short = 10.0 if sc.t_final > 10.0 else None
         for n in names:
-            if t_short is not None:
-                jobs.append((("short", n), "short", n, {"t_final": t_short}))
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
             jobs.append((("simulink", n), "simulink", n, {}))
         if only is None:
@@ -321,21 +332,31 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
             return key
         return None if key[0] in ("transient", "forensics") else f"{key[1]} ({key[0]})"
 
+    with_short = {key for key, _, _, opts in jobs if opts.get("prefixes")}
+
+    def finished(key) -> None:
+        if label(key) is not None:
+            tick(label(key))
+        if key in with_short:               # its T = 10 s run came with it
+            tick(f"{key} (short)")
+
     # every run in one pool, the longest first (the order changes no result)
     kinds = {c.name: c.type for c in sc.controllers}
     for key in done:
-        if label(key) is not None:
-            tick(label(key))
+        finished(key)
     todo = [j for j in jobs if j[0] not in done]
     res = _run_jobs(sorted(todo, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
-                    workers, lambda k: None if label(k) is None else tick(label(k)), on_started)
+                    workers, finished, on_started)
     res.update(done)
     st = PaperStudy(sc, {n: res[n] for n in names})
-    groups = {"variant": st.variants, "short": st.short, "undisturbed": st.undisturbed,
+    groups = {"variant": st.variants, "undisturbed": st.undisturbed,
               "simulink": st.simulink, "transient": st.transient}
     for key, *_ in jobs:
         if isinstance(key, tuple) and key[0] in groups:
             groups[key[0]][key[1]] = res[key]
+    for n, r in st.main.items():
+        if SHORT_T in r.prefixes:
+            st.short[n] = r.prefixes[SHORT_T]
     if variants:
         if robustness_samples > 0 and sc.controllers:
             from .paper_mc import paper_montecarlo
