@@ -137,3 +137,15 @@ def test_the_paper_studys_short_runs_come_with_its_main_runs():
     assert not [j for j in jobs if j[1] == "short"]
     assert all(j[3] == {"prefixes": [paper.SHORT_T]} for j in jobs if j[1] == "main")
     assert paper.paper_jobs(sc, variants=False)[0][3] == {}
+
+
+def test_the_memory_limit_counts_the_prefixes_records(monkeypatch):
+    """The prefixes' records are kept beside the full run's: a run that fits alone can be
+    refused with them, by the same one-line limit error."""
+    from armbench.limits import LimitError
+
+    kw = dict(t_final=1.0, integrator=RK4(1e-3, check=False), record_dt=None)
+    monkeypatch.setenv("ARMBENCH_MAX_MEMORY", "150000")      # the run alone: 112 kB
+    simulate(None, PID(), **kw)
+    with pytest.raises(LimitError, match="record_dt: recording 1 arm"):
+        simulate(None, PID(), prefixes=(0.9,), **kw)

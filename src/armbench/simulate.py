@@ -171,13 +171,15 @@ def _check_api(controller, integrator, record_dt) -> None:
 
 
 def _check_size(steps, t_final: float, record_dt: float | None, nb: int, python: bool,
-                nsig: int, nx: int, nu: int) -> None:
-    """Refuse runs over the step-count or memory limits (:mod:`armbench.limits`)."""
+                nsig: int, nx: int, nu: int, prefixes: tuple[float, ...] = ()) -> None:
+    """Refuse runs over the step-count or memory limits (:mod:`armbench.limits`); the runs
+    to ``prefixes`` are kept beside the full ones."""
     fine = min(steps)
     n = check_steps("integrator.step", t_final, fine)
     every = 1 if (record_dt is None or python) else max(1, round(record_dt / fine))
     per = 8 * (2 * nx + 2 * nu + nsig + 2) * nb * (3 if python else 1)
-    check_memory("record_dt", per * (n / every + 2) * len(steps),
+    share = 1.0 + sum(prefixes) / t_final
+    check_memory("record_dt", per * (n / every + 2) * len(steps) * share,
                  f"recording {nb} arm(s) over {n} steps")
 
 
@@ -320,7 +322,7 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
         return one
 
     _check_size(integrator.steps(), t_final, record_dt, nb, law is None,
-                len(getattr(controller, "signal_names", ())), nx, nu)
+                len(getattr(controller, "signal_names", ())), nx, nu, pre)
     wall0 = time.perf_counter()
     out = _batch_result(controller, pl, run_halving(integrator, run_full, nx, nu), t_final,
                         wall0)
