@@ -300,12 +300,16 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
         else:
             mode = _loop.DISCRETE if law.discrete else _loop.SAMPLED
         steps = tuple(_ratio(tp, h, "integrator.step (prefixes)") for tp in cuts)
-        out = run_compiled(kernel, law, mode, sps, ts, x0, p, ref, dprog, h, n, rec_every,
-                           integrator.bound, lanes=LANES, splits=steps if cuts else None)
-        for raw in (out[0], *out[1]) if cuts else (out,):
-            if raw is not None:
-                raw.controller_step_s = time_law(kernel, law, raw, ref, dprog)
-        return out
+        return run_compiled(kernel, law, mode, sps, ts, x0, p, ref, dprog, h, n, rec_every,
+                            integrator.bound, lanes=LANES, splits=steps if cuts else None)
+
+    def timed(halving):
+        """The controller's time per evaluation, on states of the run the check chose
+        (only that run's is reported: timing the others was 6 % of the paper study)."""
+        raw = halving[1]
+        if law is not None and math.isnan(raw.controller_step_s):
+            raw.controller_step_s = time_law(kernel, law, raw, ref, dprog)
+        return halving
 
     parts: dict[float, list[Raw | None]] = {}     # by step: the prefixes read off the full run
 
@@ -324,13 +328,13 @@ def simulate_batch(plants, controller: Controller, reference: Signal | None = No
     _check_size(integrator.steps(), t_final, record_dt, nb, law is None,
                 len(getattr(controller, "signal_names", ())), nx, nu, pre)
     wall0 = time.perf_counter()
-    out = _batch_result(controller, pl, run_halving(integrator, run_full, nx, nu), t_final,
-                        wall0)
+    out = _batch_result(controller, pl, timed(run_halving(integrator, run_full, nx, nu)),
+                        t_final, wall0)
     for c, tp in enumerate(pre):
         wall0 = time.perf_counter()
         out.prefixes[tp] = _batch_result(controller, pl,
-                                         run_halving(integrator, run_prefix(c), nx, nu), tp,
-                                         wall0, read_off=t_final)
+                                         timed(run_halving(integrator, run_prefix(c), nx, nu)),
+                                         tp, wall0, read_off=t_final)
     return out
 
 
