@@ -160,7 +160,7 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
     there left the arms, the metrics, the records and ``ws``, so a run made of several
     calls is the same run to the last bit; and a call of step ``k`` alone with ``n_steps
     = k``, on copies of that state, ends the run there, as a run of ``k`` steps would
-    (``engine.compiled.run_compiled``'s ``split``).
+    (``engine.compiled.run_compiled``'s ``splits``).
 
     Shapes: ``x0 (B, NX)``, ``z0 (B, nz)``, ``p (B, n_params)``, ``ref (n, 9)``,
     ``dist (Bd, n, 9)`` with ``Bd`` 1 (shared) or ``B``; outputs ``x_rec (B, R, NX)``,
