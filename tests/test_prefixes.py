@@ -149,3 +149,46 @@ def test_the_memory_limit_counts_the_prefixes_records(monkeypatch):
     simulate(None, PID(), **kw)
     with pytest.raises(LimitError, match="record_dt: recording 1 arm"):
         simulate(None, PID(), prefixes=(0.9,), **kw)
+
+
+def _pid_only(**integrator) -> "paper.Scenario":
+    d = builtin_scenario("paper").to_dict()
+    d["controllers"] = [c for c in d["controllers"] if c["type"] == "pid"]
+    d["integrator"].update(integrator)
+    return paper.Scenario.from_dict(d)
+
+
+def test_runs_that_cannot_end_on_a_step_are_left_out_with_the_reason():
+    """At a step of 0.003 s neither 10 s (the shorter runs) nor 5 s (the transient) is a
+    whole number of steps: the study leaves them out and says why, instead of failing."""
+    sc = _pid_only(step=0.003, initial_step=0.003)
+    assert paper.short_time(sc) is None and paper.transient_time(sc) is None
+    jobs = paper.paper_jobs(sc)
+    assert [j[1] for j in jobs] == ["main", "undisturbed", "simulink", "forensics"]
+    assert jobs[0][3] == {}
+    parts = [x["part"] for x in paper.paper_roles(sc)[1]]
+    assert "the runs to T = 10 s" in parts
+    assert any(p.startswith("the transient runs") for p in parts)
+    reasons = {x["part"]: x["reason"] for x in paper.paper_roles(sc)[1]}
+    assert "0.003 s" in reasons["the runs to T = 10 s"]
+
+
+def test_a_controller_sampled_off_the_paper_numerics_grid_skips_only_that_run():
+    d = builtin_scenario("paper").to_dict()
+    for c in d["controllers"]:
+        if c["type"] == "pid":
+            c["sample_time"] = 0.002
+    sc = paper.Scenario.from_dict(d)
+    kinds = {(j[1], j[2]) for j in paper.paper_jobs(sc)}
+    assert ("simulink", "pid") not in kinds and ("simulink", "fuzzy") in kinds
+    left = {x["part"]: x["reason"] for x in paper.paper_roles(sc)[1]}
+    assert "sample_time = 0.002 s" in left["pid at the paper's numerics (ode4 at 0.01 s)"]
+
+
+def test_the_progress_total_is_the_number_of_runs_reported_done():
+    sc = _pid_only()
+    said = []
+    st = paper.run_paper_study(sc, robustness_samples=0, workers=1, on_step=said.append)
+    assert len(said) == paper.progress_total(sc) == 4       # main, T = 10, undisturbed, ode4
+    assert "pid (short)" in said and set(st.short) == {"pid"}
+    same_result(st.short["pid"], paper._sim(sc, paper._ctrl(sc, "pid"), t_final=10.0))

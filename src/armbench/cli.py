@@ -196,16 +196,13 @@ def paper(
 
     from .report.tables import table3_rows, table3_verdicts
     from .studies.folders import claim_output
-    from .studies.paper import paper_roles, run_paper_study
+    from .studies.paper import progress_total, run_paper_study
     from .studies.scenario import builtin_scenario, load_scenario
 
     sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
     if sc.t_final < 1.0:
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
-    roles, _ = paper_roles(sc)      # the paper's parts cover these; the comparison, all
-    n = len(sc.controllers)
-    n_steps = n + (4 if "mpc" in roles else 0) + n * (3 if sc.t_final > 10.0 else 2) + \
-        (1 if robustness_samples else 0)
+    n_steps = progress_total(sc) + (1 if robustness_samples else 0)
     notes: list[str] = []
     with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
         _print_notes(notes)

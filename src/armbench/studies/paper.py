@@ -52,6 +52,42 @@ ROBUSTNESS_SAMPLES = 200
 FD_EPS = 1e-5
 #: Final time of the shorter runs (s): the other reading of the unstated final time (SPEC).
 SHORT_T = 10.0
+#: The paper's numerics: Simulink's ode4 at this fixed step (s).
+SIMULINK_STEP = 0.01
+
+
+def _whole(t: float, h: float) -> bool:
+    """Whether ``t`` is a whole number of steps ``h`` (as ``simulate`` requires of a
+    final time and of a sample time)."""
+    n = round(t / h)
+    return n >= 1 and abs(n * h - t) <= 1e-9 * max(t, h)
+
+
+def short_time(sc: Scenario) -> float | None:
+    """The final time of the study's shorter runs (:data:`SHORT_T`), or ``None`` where it
+    has none: ``t_final`` not beyond it, or it not a whole number of the integrator's
+    steps (a run must end on a step)."""
+    if not sc.t_final > SHORT_T:
+        return None
+    return SHORT_T if _whole(SHORT_T, sc.integrator.build().steps()[0]) else None
+
+
+def transient_time(sc: Scenario) -> float | None:
+    """The final time of the transient runs (:data:`TRANSIENT_T`, or ``t_final`` if
+    shorter), or ``None`` where it is not a whole number of the integrator's steps."""
+    t = min(TRANSIENT_T, sc.t_final)
+    return t if _whole(t, sc.integrator.build().steps()[0]) else None
+
+
+def _simulink_unmade(sc: Scenario, name: str) -> str | None:
+    """Why controller ``name`` cannot run at the paper's numerics (ode4 at
+    :data:`SIMULINK_STEP`, checked at half of it), or ``None``."""
+    ts = float(next(c for c in sc.controllers if c.name == name).sample_time or 0.0)
+    if not _whole(sc.t_final, SIMULINK_STEP):
+        return f"t_final = {sc.t_final:g} s is not a whole number of its {SIMULINK_STEP:g} s steps"
+    if ts > 0 and not _whole(ts, SIMULINK_STEP):
+        return f"its sample_time = {ts:g} s is not a whole number of its {SIMULINK_STEP:g} s steps"
+    return None
 
 
 def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
@@ -89,6 +125,21 @@ def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
     if "fuzzy" in why:
         left.append({"part": "the fuzzy gains figure (Fig. 5) and the fuzzy control surfaces",
                      "reason": why["fuzzy"]})
+    h = sc.integrator.build().steps()[0]
+    if sc.t_final > SHORT_T and short_time(sc) is None:
+        left.append({"part": f"the runs to T = {SHORT_T:g} s",
+                     "reason": f"{SHORT_T:g} s is not a whole number of the integrator's "
+                               f"step ({h:g} s)"})
+    if len(sc.x0) == len(TRANSIENT_X0) and transient_time(sc) is None:
+        left.append({"part": "the transient runs from off the reference (Table IV's fast "
+                             "tracking and overshoot)",
+                     "reason": f"{min(TRANSIENT_T, sc.t_final):g} s is not a whole number of "
+                               f"the integrator's step ({h:g} s)"})
+    for c in sc.controllers:
+        why_not = _simulink_unmade(sc, c.name)
+        if why_not is not None:
+            left.append({"part": f"{c.name} at the paper's numerics (ode4 at "
+                                 f"{SIMULINK_STEP:g} s)", "reason": why_not})
     return roles, left
 
 
@@ -205,7 +256,8 @@ def _job(scenario: dict, kind: str, name: str, opts: dict):
         ctrl = _ctrl(sc, name)
     integ = None        # every run but the paper's numerics: the main runs' integrator
     if kind == "simulink":
-        integ = RK4(0.01, True, sc.integrator.rtol, sc.integrator.atol, sc.integrator.bound)
+        integ = RK4(SIMULINK_STEP, True, sc.integrator.rtol, sc.integrator.atol,
+                    sc.integrator.bound)
     return _sim(sc, ctrl, t_final=opts.get("t_final"),
                 disturbance=zero() if kind in ("undisturbed", "transient") else None,
                 integrator=integ, x0=opts.get("x0"), prefixes=opts.get("prefixes", ()))
@@ -260,17 +312,17 @@ def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> 
     alone (its runs, and the MPC variants for the MPC; nothing else is built)."""
     names = [c.name for c in sc.controllers if only is None or c.name == only]
     roles, _ = paper_roles(sc)
-    t_short = SHORT_T if variants and sc.t_final > SHORT_T else None
+    t_short = short_time(sc) if variants else None
     # the T = 10 s run of each controller is read off its main run (``simulate``'s
     # ``prefixes``: the same numbers as a run of its own, for next to nothing)
     jobs: list[tuple] = [(n, "main", n, {"prefixes": [t_short]} if t_short else {})
                          for n in names]
-    if len(sc.x0) == len(TRANSIENT_X0):      # the transient behind fast tracking, overshoot
+    t_tr = transient_time(sc)
+    if len(sc.x0) == len(TRANSIENT_X0) and t_tr:   # the transient: fast tracking, overshoot
         for n in roles.values():
             if only is None or n == only:
                 jobs.append((("transient", n), "transient", n,
-                             {"t_final": min(TRANSIENT_T, sc.t_final),
-                              "x0": list(TRANSIENT_X0)}))
+                             {"t_final": t_tr, "x0": list(TRANSIENT_X0)}))
     if variants:
         mpc_name = roles.get("mpc")
         if mpc_name is not None and (only is None or only == mpc_name):
@@ -285,7 +337,8 @@ def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> 
                 jobs.append((("variant", vname), "mpc_variant", vname, {"mpc": {**mpc_kw, **kw}}))
         for n in names:
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
-            jobs.append((("simulink", n), "simulink", n, {}))
+            if _simulink_unmade(sc, n) is None:
+                jobs.append((("simulink", n), "simulink", n, {}))
         if only is None:
             jobs.append((("forensics", ""), "forensics", "", {}))   # in the pool, with the runs
     return jobs
@@ -300,6 +353,22 @@ def paper_follow(sc: Scenario, label: str) -> list[tuple]:
     doc = sc.to_dict()
     return [(key, key if isinstance(key, str) else f"{key[1]} ({key[0]})", _job,
              (doc, kind, name, opts)) for key, kind, name, opts in paper_jobs(sc, only=label)]
+
+
+def _label(key) -> str | None:
+    """What the command line says when a run is done (the transients it does not count)."""
+    if not isinstance(key, tuple):
+        return key
+    return None if key[0] in ("transient", "forensics") else f"{key[1]} ({key[0]})"
+
+
+def progress_total(sc: Scenario, variants: bool = True) -> int:
+    """How many runs :func:`run_paper_study` reports done (its ``on_step`` calls, the
+    Monte-Carlo aside): every job's labelled run, and the T = 10 s runs that come with
+    the main ones."""
+    jobs = paper_jobs(sc, variants)
+    return (sum(1 for key, *_ in jobs if _label(key) is not None)
+            + sum(1 for *_, opts in jobs if opts.get("prefixes")))
 
 
 def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROBUSTNESS_SAMPLES,
@@ -326,11 +395,7 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
     jobs = paper_jobs(sc, variants)
     done = dict(done or {})
 
-    def label(key) -> str | None:
-        """What the command line says when a run is done (the transients it does not count)."""
-        if not isinstance(key, tuple):
-            return key
-        return None if key[0] in ("transient", "forensics") else f"{key[1]} ({key[0]})"
+    label = _label
 
     with_short = {key for key, _, _, opts in jobs if opts.get("prefixes")}
 
