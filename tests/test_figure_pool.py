@@ -139,3 +139,75 @@ def test_workers_fork_with_this_process_objects_out_of_the_collectors_reach():
         assert child_sees_frozen() and gc.get_freeze_count() >= n
     finally:
         gc.unfreeze()
+
+
+def test_raster_dpi_is_the_first_png_that_names_one(tmp_path):
+    from armbench.report.figure_pool import raster_dpi
+
+    assert raster_dpi([(tmp_path / "a.svg", {}), (tmp_path / "a.png", {"dpi": 110})]) == 110
+    assert raster_dpi([(tmp_path / "a.png", {}), (tmp_path / "b.PNG", {"dpi": 72})]) == 72
+    assert raster_dpi([(tmp_path / "a.png", {"dpi": "figure"})]) is None
+    assert raster_dpi([(tmp_path / "a.svg", {"dpi": 300})]) is None
+
+
+def _text_measures(fig) -> list[int]:
+    """Count the text measurements of every Agg renderer ``fig``'s canvas makes."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    n = [0]
+    canvas = fig.canvas
+    get = canvas.get_renderer
+
+    def counting():
+        r = get()
+        if not getattr(r, "_counted", False):
+            measure = r.get_text_width_height_descent
+
+            def counted(*a, **k):
+                n[0] += 1
+                return measure(*a, **k)
+
+            r.get_text_width_height_descent = counted
+            r._counted = True
+        return r
+
+    canvas.get_renderer = counting
+    assert isinstance(get(), RendererAgg)
+    return n
+
+
+def test_a_figure_built_at_its_png_resolution_is_measured_once_for_layout_and_png(tmp_path):
+    """``build_at``: ``tight_layout`` measures the text with the renderer the PNG is then
+    drawn with, so drawing the PNG measures nothing again; built at matplotlib's default
+    resolution, the PNG measures every text a second time.  The PNG's size is the same."""
+    from PIL import Image
+
+    from armbench.report.figure_pool import build_at
+
+    def build():
+        fig, (a, b) = plt.subplots(2, 1, figsize=(4, 3))
+        n = _text_measures(fig)
+        t = np.linspace(0, 1, 300)
+        a.plot(t, np.cos(9 * t), label="cos")
+        b.plot(t, t ** 2)
+        a.set_title("a title")
+        b.set_xlabel("t (s)")
+        a.legend()
+        fig.tight_layout()
+        fig._measured = n
+        return fig
+
+    counts = {}
+    for how in ("default", "at_png"):
+        saves = [(tmp_path / f"{how}.png", {"dpi": 110})]
+        with matplotlib.rc_context({"figure.dpi": 100}):
+            fig = build() if how == "default" else build_at(build, saves)
+        laid_out = fig._measured[0]
+        save(fig, saves)
+        counts[how] = (laid_out, fig._measured[0] - laid_out)
+        plt.close(fig)
+    assert counts["default"][0] > 0 and counts["at_png"][0] > 0
+    assert counts["default"][1] >= counts["default"][0] // 2     # measured again
+    assert counts["at_png"][1] == 0                              # found measured
+    sizes = {Image.open(tmp_path / f"{h}.png").size for h in counts}
+    assert sizes == {(440, 330)}

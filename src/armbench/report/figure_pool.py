@@ -14,9 +14,10 @@ from pathlib import Path
 
 from .._system import cores, forking
 
-__all__ = ["Job", "draw", "save"]
+__all__ = ["Job", "build_at", "draw", "raster_dpi", "save"]
 
-#: ``(build, saves)``: ``build()`` returns a matplotlib figure, which is saved to each
+#: ``(build, saves)``: ``build()`` returns a matplotlib figure (made at its PNG's resolution:
+#: :func:`build_at`), which is saved to each
 #: ``(path, savefig keyword arguments)`` of ``saves``, then closed.
 Job = tuple[Callable[[], object], Sequence[tuple[Path, dict]]]
 
@@ -53,11 +54,37 @@ def save(fig, saves: Sequence[tuple[Path, dict]]) -> None:
         fig.savefig(path, **kw)
 
 
+def raster_dpi(saves: Sequence[tuple[Path, dict]]) -> float | None:
+    """The resolution of the first PNG among ``saves`` that names one (``None``: none)."""
+    for path, kw in saves:
+        if Path(path).suffix.lower() == ".png" and kw.get("dpi") not in (None, "figure"):
+            return float(kw["dpi"])
+    return None
+
+
+def build_at(build: Callable[[], object], saves: Sequence[tuple[Path, dict]]):
+    """``build()``'s figure, made at the resolution of its PNG (:func:`raster_dpi`).
+
+    A figure laid out by ``fig.tight_layout()`` is measured (every text, tick and label)
+    with the renderer of the figure's own resolution, and ``savefig`` renders the PNG
+    with the renderer of its ``dpi``.  Made at that ``dpi``, the two are one renderer
+    (matplotlib keeps a canvas's renderer while its size and resolution stay), and the
+    PNG's draw finds the text already measured.  The figure is the same in inches and
+    points; its layout is measured at the PNG's resolution instead of matplotlib's
+    default 100 dpi, which moves it by a fraction of a pixel at most.
+    """
+    import matplotlib as mpl
+
+    dpi = raster_dpi(saves)
+    with mpl.rc_context({"figure.dpi": dpi} if dpi is not None else {}):
+        return build()
+
+
 def _one(i: int) -> int:
     import matplotlib.pyplot as plt
 
     build, saves = _JOBS[i]
-    fig = build()
+    fig = build_at(build, saves)
     try:
         save(fig, saves)
     finally:
