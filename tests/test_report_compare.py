@@ -220,7 +220,47 @@ def test_paper_with_renamed_controllers(tmp_path):
     for name in ("fz", "my-pid", "alpha", "m"):
         assert f"| {name} |" in md
     assert (out / "figures" / "fig05_fuzzy_gains.png").exists()
-    assert (out / "figures" / "comparison" / "positions.png").exists()
+    # the comparison draws only what the paper's figures (every controller overlaid) lack
+    assert not (out / "figures" / "comparison" / "positions.png").exists()
+    assert "The joint positions (Figs. 6 and 8)" in md and "not drawn again here" in md
     assert "left out:" in stdout and "fuzzy (fz)" in stdout
     listed = set(json.loads((out / MARKER).read_text())["files"])
-    assert "figures/comparison/positions.png" in listed
+    assert "figures/comparison/signals_fz.png" in listed
+    assert not any(f.startswith("figures/comparison/positions") for f in listed)
+
+
+def test_covered_figures_are_not_drawn_and_the_rest_are(tmp_path):
+    from armbench.report.compare_figures import CHANNEL_FIGURES, write_comparison_figures
+
+    runs = {"a": _result("a", n=2, signals={"gain": np.linspace(0.0, 1.0, 501)}),
+            "b": _result("b", n=2, gain=2.0)}
+    every = {p for p, _ in write_comparison_figures(tmp_path / "all", runs)}
+    assert every == {f"figures/{s}.png" for s in CHANNEL_FIGURES} | {"figures/signals_a.png"}
+    some = write_comparison_figures(tmp_path / "some", runs,
+                                    covered=frozenset({"positions", "disturbance"}))
+    assert {p for p, _ in some} == every - {"figures/positions.png", "figures/disturbance.png"}
+    assert _listed(tmp_path / "some") == {p for p, _ in some}
+
+
+def test_what_the_paper_figures_cover_and_the_note_that_says_so():
+    """Only an arm of four states and two inputs, and only the figures whose paper
+    figures were all written; the comparison section then says where they are."""
+    from armbench.report.compare import comparison_blocks
+    from armbench.report.write import PAPER_SHOWS, covered_by_paper
+    from armbench.studies.paper import PaperStudy
+
+    sc = builtin_scenario("paper")
+    two = PaperStudy(sc, {"a": _result("a", n=2), "b": _result("b", n=2)})
+    every = [s for stems, _ in PAPER_SHOWS.values() for s in stems]
+    covered, note = covered_by_paper(two, every)
+    assert covered == set(PAPER_SHOWS)
+    assert note.startswith("The joint positions (Figs. 6 and 8), the tracking errors")
+    assert "and the disturbance (Fig. 4) of these runs are the paper's figures" in note
+    covered, note = covered_by_paper(two, [s for s in every if s != "fig12_e3"])
+    assert covered == {"positions", "inputs", "disturbance"} and "errors" not in note
+    assert covered_by_paper(two, []) == (frozenset(), None)
+    three = PaperStudy(sc, {"a": _result("a", n=3)})
+    assert covered_by_paper(three, every) == (frozenset(), None)
+    blocks = comparison_blocks(sc, two.main, [], shown_elsewhere=note)
+    texts = [b.content for b in blocks if b.kind == "p"]
+    assert note in texts and not any("No disturbance was applied" in t for t in texts)

@@ -154,9 +154,12 @@ def status_lines(results: dict[str, Result]) -> list[str]:
 
 def comparison_blocks(sc, results: dict[str, Result],
                       figures: list[tuple[str, str]] | None = None, *, h: str = "h2",
-                      no_figures_note: str = "Figures were not written (`--no-figures`).") -> list[Block]:
+                      no_figures_note: str = "Figures were not written (`--no-figures`).",
+                      shown_elsewhere: str | None = None) -> list[Block]:
     """The comparison's sections, headed by ``h`` blocks; ``figures``: ``(path, caption)``
-    as :func:`~.compare_figures.write_comparison_figures` returns them (``None``: none)."""
+    as :func:`~.compare_figures.write_comparison_figures` returns them (``None``: none);
+    ``shown_elsewhere``: where the report shows the figures it did not draw (its
+    ``covered``), said before the others."""
     B = _scenario_blocks(sc, h)
     if not results:
         return B + [Block("p", "No controller was simulated.")]
@@ -187,6 +190,9 @@ def comparison_blocks(sc, results: dict[str, Result],
     B.append(Block(h, "Figures"))
     if figures is None:
         B.append(Block("p", no_figures_note))
+    elif shown_elsewhere is not None:
+        B.append(Block("p", shown_elsewhere))
+        B += [Block("img", p, cap) for p, cap in figures]
     else:
         if not any(p.rsplit("/", 1)[-1] == "disturbance.png" for p, _ in figures):
             B.append(Block("p", "No disturbance was applied (it is zero throughout), so it has "

@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from ..results import Result, Status  # noqa: E402
 from .figure_pool import draw  # noqa: E402
 
-__all__ = ["channel_names", "diverged_text", "write_comparison_figures"]
+__all__ = ["CHANNEL_FIGURES", "channel_names", "diverged_text", "write_comparison_figures"]
 
 
 def channel_names(r: Result) -> tuple[list[str], list[str]]:
@@ -143,12 +143,18 @@ def _saved(build, folder: Path, subdir: str, stem: str, caption: str, out: list,
     out.append((f"{subdir}/{stem}.png", caption))
 
 
+#: The figures of every channel of a kind; ``covered`` of :func:`write_comparison_figures`
+#: names those another part of the report already shows.
+CHANNEL_FIGURES = ("positions", "errors", "inputs", "disturbance")
+
+
 def write_comparison_figures(folder: Path, results: dict[str, Result],
-                             subdir: str = "figures", queue: list | None = None
-                             ) -> list[tuple[str, str]]:
+                             subdir: str = "figures", queue: list | None = None,
+                             covered: frozenset[str] = frozenset()) -> list[tuple[str, str]]:
     """Write the figures into ``folder/subdir`` (on every core: :mod:`.figure_pool`);
     ``(path relative to folder, caption)`` each.  ``queue``: a list to append the figures
-    to instead of drawing them."""
+    to instead of drawing them; ``covered``: figures of :data:`CHANNEL_FIGURES` the report
+    shows elsewhere, the same runs and channels, so not drawn a second time."""
     out: list[tuple[str, str]] = []
     jobs: list = []
     if not results:
@@ -161,25 +167,25 @@ def write_comparison_figures(folder: Path, results: dict[str, Result],
     on = _span(_best_source(results)) is not None
     shade, note = ("; shaded: disturbance on", " (shaded: disturbance on)") if on else ("", "")
     pos = list(range(0, len(states), 2))
-    if pos:
+    if pos and "positions" not in covered:
         _saved(partial(_overlay, results, colors, pos, lambda r, i: r.x[:, i],
                        [states[i] for i in pos], "Joint positions and their reference",
                        ref=lambda i: first.x_d[:, i]),
                folder, subdir, "positions", "Joint positions, one panel per joint, and the "
                f"reference (dashed{shade})", out, jobs)
-    if states:
+    if states and "errors" not in covered:
         err = [f"e({s})" for s in states]
         _saved(partial(_overlay, results, colors, list(range(len(states))),
                        lambda r, i: r.x[:, i] - r.x_d[:, i], err, "Tracking errors e = x - x_d",
                        cols=2 if len(states) > 1 else 1),
                folder, subdir, "errors", "Tracking errors e = x - x_d, one panel per state"
                + note, out, jobs)
-    if inputs:
+    if inputs and "inputs" not in covered:
         _saved(partial(_overlay, results, colors, list(range(len(inputs))), lambda r, j: r.u[:, j],
                        inputs, "Control inputs"),
                folder, subdir, "inputs", "Control inputs, one panel per input" + note, out, jobs)
     src = _best_source(results)
-    if inputs and _span(src) is not None:
+    if inputs and _span(src) is not None and "disturbance" not in covered:
         def disturbance():
             fig, axes = _grid(len(inputs), "Disturbance", src)
             for j, ax in enumerate(axes):

@@ -109,9 +109,11 @@ def _roles_blocks(st: PaperStudy) -> list[Block]:
 
 def build_blocks(st: PaperStudy, figure_dir: str = "figures",
                  figures: list[str] | None = None,
-                 comparison_figures: list[tuple[str, str]] | None = None) -> list[Block]:
+                 comparison_figures: list[tuple[str, str]] | None = None,
+                 comparison_note: str | None = None) -> list[Block]:
     """The report; ``figures``: the paper figure stems written (``None``: all of them),
-    ``comparison_figures``: those of the comparison section (``None``: none written)."""
+    ``comparison_figures``: those of the comparison section (``None``: none written),
+    ``comparison_note``: which of its figures are the paper's (none: it drew them all)."""
     sc = st.scenario
     roles = tuple(st.roles)
     B: list[Block] = []
@@ -126,7 +128,7 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures",
     B += _roles_blocks(st)
     if roles:
         B += _paper_tables(st)
-    B += _rest(st, figure_dir, figures, comparison_figures)
+    B += _rest(st, figure_dir, figures, comparison_figures, comparison_note)
     return B
 
 
@@ -179,7 +181,8 @@ def _paper_tables(st: PaperStudy) -> list[Block]:
 
 
 def _rest(st: PaperStudy, figure_dir: str, figures: list[str] | None,
-          comparison_figures: list[tuple[str, str]] | None) -> list[Block]:
+          comparison_figures: list[tuple[str, str]] | None,
+          comparison_note: str | None = None) -> list[Block]:
     """Assumptions, figures, numerics, forensics, variants and the comparison section."""
     sc = st.scenario
     B: list[Block] = []
@@ -229,7 +232,8 @@ def _rest(st: PaperStudy, figure_dir: str, figures: list[str] | None,
         B.append(Block("table", (["variant", "controller", "status", "IAE e1..e4", "ITAE e1..e4"],
                                  body)))
     B.append(Block("h2", "Every controller: the comparison"))
-    B += comparison_blocks(sc, st.main, comparison_figures, h="h3")
+    B += comparison_blocks(sc, st.main, comparison_figures, h="h3",
+                           shown_elsewhere=comparison_note)
     B.append(Block("p", "Rerun: `armbench paper --out DIR`; every number here is in "
                         "`metrics.json`."))
     return B

@@ -8,14 +8,42 @@ from pathlib import Path
 from .. import __version__
 from ..studies.outputs import atomic_folder, result_record, write_json, write_timeseries
 from ..studies.paper import MAIN, PAPER_TABLE3, PaperStudy
-from .compare_figures import write_comparison_figures
+from .compare_figures import channel_names, write_comparison_figures
 from .document import build_blocks
 from .figure_pool import draw
 from .figures import write_figures
 from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
-__all__ = ["metrics_document", "write_paper_outputs"]
+__all__ = ["PAPER_SHOWS", "covered_by_paper", "metrics_document", "write_paper_outputs"]
+
+
+#: The comparison's figures that the paper's show, the same runs overlaid, for an arm of
+#: four states and two inputs: by figure, the paper's figures and how the report names them.
+PAPER_SHOWS = {
+    "positions": (("fig06_x1", "fig08_x3"), "the joint positions (Figs. 6 and 8)"),
+    "errors": (("fig10_e1", "fig11_e2", "fig12_e3", "fig13_e4"),
+               "the tracking errors (Figs. 10-13)"),
+    "inputs": (("fig14_u1", "fig15_u2"), "the control inputs (Figs. 14-15)"),
+    "disturbance": (("fig04_disturbance",), "the disturbance (Fig. 4)"),
+}
+
+
+def covered_by_paper(st: PaperStudy, written: list[str]) -> tuple[frozenset[str], str | None]:
+    """The comparison figures the paper's ``written`` figures already show (not drawn twice)
+    and the report's note that says where they are (``None``: none)."""
+    first = next(iter(st.main.values()), None)
+    if first is None or tuple(len(c) for c in channel_names(first)) != (4, 2):
+        return frozenset(), None
+    have = set(written)
+    covered = [k for k, (stems, _) in PAPER_SHOWS.items() if have.issuperset(stems)]
+    if not covered:
+        return frozenset(), None
+    said = [PAPER_SHOWS[k][1] for k in covered]
+    listed = said[0] if len(said) == 1 else ", ".join(said[:-1]) + " and " + said[-1]
+    return frozenset(covered), (f"{listed[0].upper()}{listed[1:]} of these runs are the paper's "
+                                "figures above, every controller overlaid; they are not drawn "
+                                "again here.")
 
 
 def metrics_document(st: PaperStudy) -> dict:
@@ -104,7 +132,7 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             for n, r in st.main.items():
                 write_timeseries(stage / f"timeseries_{n}.csv", r)
 
-        written, compared = [], None
+        written, compared, note = [], None, None
         if figures:
             fz_name = st.roles.get("fuzzy")
             fz = None
@@ -114,11 +142,14 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             queue: list = []          # both sets in one pool of workers
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
                                                      transient=st.transient, queue=queue)]
-            compared = write_comparison_figures(stage, st.main, "figures/comparison", queue)
+            covered, note = covered_by_paper(st, written)
+            compared = write_comparison_figures(stage, st.main, "figures/comparison", queue,
+                                                covered=covered)
             draw(queue, meanwhile=series)            # the time series while the figures draw
         else:
             series()
-        blocks = build_blocks(st, figures=written, comparison_figures=compared)
+        blocks = build_blocks(st, figures=written, comparison_figures=compared,
+                              comparison_note=note)
         if compare is not None:
             import shutil
 
