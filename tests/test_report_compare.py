@@ -232,35 +232,43 @@ def test_paper_with_renamed_controllers(tmp_path):
 def test_covered_figures_are_not_drawn_and_the_rest_are(tmp_path):
     from armbench.report.compare_figures import CHANNEL_FIGURES, write_comparison_figures
 
-    runs = {"a": _result("a", n=2, signals={"gain": np.linspace(0.0, 1.0, 501)}),
-            "b": _result("b", n=2, gain=2.0)}
+    sig = {"gain": np.linspace(0.0, 1.0, 501), "flag": np.zeros(501)}
+    runs = {"a": _result("a", n=2, signals=sig), "b": _result("b", n=2, gain=2.0)}
     every = {p for p, _ in write_comparison_figures(tmp_path / "all", runs)}
     assert every == {f"figures/{s}.png" for s in CHANNEL_FIGURES} | {"figures/signals_a.png"}
     some = write_comparison_figures(tmp_path / "some", runs,
-                                    covered=frozenset({"positions", "disturbance"}))
+                                    covered=frozenset({"positions", "disturbance"}),
+                                    covered_signals={"a": frozenset({"gain"})})
     assert {p for p, _ in some} == every - {"figures/positions.png", "figures/disturbance.png"}
     assert _listed(tmp_path / "some") == {p for p, _ in some}
+    none = write_comparison_figures(tmp_path / "none", runs, covered=frozenset(CHANNEL_FIGURES),
+                                    covered_signals={"a": frozenset(sig)})
+    assert none == [] and _listed(tmp_path / "none") == set()
 
 
 def test_what_the_paper_figures_cover_and_the_note_that_says_so():
     """Only an arm of four states and two inputs, and only the figures whose paper
     figures were all written; the comparison section then says where they are."""
     from armbench.report.compare import comparison_blocks
-    from armbench.report.write import PAPER_SHOWS, covered_by_paper
+    from armbench.report.write import PAPER_GAINS, PAPER_SHOWS, covered_by_paper
     from armbench.studies.paper import PaperStudy
 
     sc = builtin_scenario("paper")
-    two = PaperStudy(sc, {"a": _result("a", n=2), "b": _result("b", n=2)})
-    every = [s for stems, _ in PAPER_SHOWS.values() for s in stems]
-    covered, note = covered_by_paper(two, every)
-    assert covered == set(PAPER_SHOWS)
+    gains = {"K1": np.ones(501), "K3": np.ones(501), "no_fire": np.zeros(501)}
+    two = PaperStudy(sc, {"fuzzy": _result("fuzzy", n=2, signals=gains),
+                          "pid": _result("pid", n=2)})
+    every = [s for stems, _ in PAPER_SHOWS.values() for s in stems] + [PAPER_GAINS[0]]
+    covered, signals, note = covered_by_paper(two, every)
+    assert covered == set(PAPER_SHOWS) and signals == {"fuzzy": {"K1", "K3"}}
     assert note.startswith("The joint positions (Figs. 6 and 8), the tracking errors")
-    assert "and the disturbance (Fig. 4) of these runs are the paper's figures" in note
-    covered, note = covered_by_paper(two, [s for s in every if s != "fig12_e3"])
+    assert "the disturbance (Fig. 4) and the fuzzy gains K1, K3 (Fig. 5) of these runs" in note
+    covered, signals, note = covered_by_paper(two, [s for s in every if s != "fig12_e3"])
     assert covered == {"positions", "inputs", "disturbance"} and "errors" not in note
-    assert covered_by_paper(two, []) == (frozenset(), None)
-    three = PaperStudy(sc, {"a": _result("a", n=3)})
-    assert covered_by_paper(three, every) == (frozenset(), None)
+    covered, signals, note = covered_by_paper(two, every[:-1])
+    assert signals == {} and "K1" not in note
+    assert covered_by_paper(two, []) == (frozenset(), {}, None)
+    three = PaperStudy(sc, {"fuzzy": _result("fuzzy", n=3, signals=gains)})
+    assert covered_by_paper(three, every) == (frozenset(), {}, None)
     blocks = comparison_blocks(sc, two.main, [], shown_elsewhere=note)
     texts = [b.content for b in blocks if b.kind == "p"]
     assert note in texts and not any("No disturbance was applied" in t for t in texts)

@@ -150,11 +150,15 @@ CHANNEL_FIGURES = ("positions", "errors", "inputs", "disturbance")
 
 def write_comparison_figures(folder: Path, results: dict[str, Result],
                              subdir: str = "figures", queue: list | None = None,
-                             covered: frozenset[str] = frozenset()) -> list[tuple[str, str]]:
+                             covered: frozenset[str] = frozenset(),
+                             covered_signals: dict[str, frozenset[str]] | None = None
+                             ) -> list[tuple[str, str]]:
     """Write the figures into ``folder/subdir`` (on every core: :mod:`.figure_pool`);
     ``(path relative to folder, caption)`` each.  ``queue``: a list to append the figures
     to instead of drawing them; ``covered``: figures of :data:`CHANNEL_FIGURES` the report
-    shows elsewhere, the same runs and channels, so not drawn a second time."""
+    shows elsewhere, the same runs and channels, so not drawn a second time;
+    ``covered_signals``: by run, the recorded signals it shows elsewhere (a run's signals
+    figure has the others, and is not drawn where none is left)."""
     out: list[tuple[str, str]] = []
     jobs: list = []
     if not results:
@@ -197,9 +201,10 @@ def write_comparison_figures(folder: Path, results: dict[str, Result],
                "Disturbance on each input (shaded: non-zero)", out, jobs)
     taken = {"positions", "errors", "inputs", "disturbance"}
     for name, r in results.items():
-        if not r.signals:
+        shown = (covered_signals or {}).get(name, frozenset())
+        keys = [k for k in r.signals if k not in shown]
+        if not keys:
             continue
-        keys = list(r.signals)
         _saved(partial(_overlay, {name: r}, colors, keys, lambda r, k: r.signals[k], keys,
                        f"Signals recorded by {name}"),
                folder, subdir, "signals_" + slug(name, taken),

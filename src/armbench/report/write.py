@@ -15,7 +15,7 @@ from .figures import write_figures
 from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
-__all__ = ["PAPER_SHOWS", "covered_by_paper", "metrics_document", "write_paper_outputs"]
+__all__ = ["PAPER_GAINS", "PAPER_SHOWS", "covered_by_paper", "metrics_document", "write_paper_outputs"]
 
 
 #: The comparison's figures that the paper's show, the same runs overlaid, for an arm of
@@ -29,21 +29,33 @@ PAPER_SHOWS = {
 }
 
 
-def covered_by_paper(st: PaperStudy, written: list[str]) -> tuple[frozenset[str], str | None]:
-    """The comparison figures the paper's ``written`` figures already show (not drawn twice)
-    and the report's note that says where they are (``None``: none)."""
+#: The fuzzy run's signals that the paper's Fig. 5 shows.
+PAPER_GAINS = ("fig05_fuzzy_gains", frozenset({"K1", "K3"}), "the fuzzy gains K1, K3 (Fig. 5)")
+
+
+def covered_by_paper(st: PaperStudy, written: list[str]
+                     ) -> tuple[frozenset[str], dict[str, frozenset[str]], str | None]:
+    """What the paper's ``written`` figures already show of the comparison's (not drawn
+    twice): figures of :data:`PAPER_SHOWS`, signals by run, and the report's note that says
+    where they are (``None``: nothing)."""
     first = next(iter(st.main.values()), None)
     if first is None or tuple(len(c) for c in channel_names(first)) != (4, 2):
-        return frozenset(), None
+        return frozenset(), {}, None
     have = set(written)
     covered = [k for k, (stems, _) in PAPER_SHOWS.items() if have.issuperset(stems)]
-    if not covered:
-        return frozenset(), None
     said = [PAPER_SHOWS[k][1] for k in covered]
+    signals: dict[str, frozenset[str]] = {}
+    fz = st.roles.get("fuzzy")
+    stem, keys, words = PAPER_GAINS
+    if stem in have and fz in st.main and keys <= set(st.main[fz].signals):
+        signals[fz] = keys
+        said.append(words)
+    if not said:
+        return frozenset(), {}, None
     listed = said[0] if len(said) == 1 else ", ".join(said[:-1]) + " and " + said[-1]
-    return frozenset(covered), (f"{listed[0].upper()}{listed[1:]} of these runs are the paper's "
-                                "figures above, every controller overlaid; they are not drawn "
-                                "again here.")
+    return frozenset(covered), signals, (f"{listed[0].upper()}{listed[1:]} of these runs are "
+                                         "in the paper's figures above; they are not drawn "
+                                         "again here.")
 
 
 def metrics_document(st: PaperStudy) -> dict:
@@ -142,9 +154,9 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             queue: list = []          # both sets in one pool of workers
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
                                                      transient=st.transient, queue=queue)]
-            covered, note = covered_by_paper(st, written)
+            covered, signals, note = covered_by_paper(st, written)
             compared = write_comparison_figures(stage, st.main, "figures/comparison", queue,
-                                                covered=covered)
+                                                covered=covered, covered_signals=signals)
             draw(queue, meanwhile=series)            # the time series while the figures draw
         else:
             series()
