@@ -51,8 +51,11 @@ def test_an_error_in_a_figure_is_raised_here_and_no_worker_is_left(tmp_path, wor
     assert not mp.active_children()
 
 
-def _laid_out():
+def _laid_out(measured=False):
+    """A laid-out figure; ``measured``: its text measurements counted in ``fig._measured``."""
     fig, (a, b) = plt.subplots(2, 1, figsize=(4, 3))
+    if measured:
+        fig._measured = _text_measures(fig)
     t = np.linspace(0, 1, 300)
     a.plot(t, np.cos(9 * t), label="cos")
     b.plot(t, t ** 2)
@@ -185,17 +188,7 @@ def test_a_figure_built_at_its_png_resolution_is_measured_once_for_layout_and_pn
     from armbench.report.figure_pool import build_at
 
     def build():
-        fig, (a, b) = plt.subplots(2, 1, figsize=(4, 3))
-        n = _text_measures(fig)
-        t = np.linspace(0, 1, 300)
-        a.plot(t, np.cos(9 * t), label="cos")
-        b.plot(t, t ** 2)
-        a.set_title("a title")
-        b.set_xlabel("t (s)")
-        a.legend()
-        fig.tight_layout()
-        fig._measured = n
-        return fig
+        return _laid_out(measured=True)
 
     counts = {}
     for how in ("default", "at_png"):
