@@ -190,11 +190,10 @@ def comparison_blocks(sc, results: dict[str, Result],
     B.append(Block(h, "Figures"))
     if figures is None:
         B.append(Block("p", no_figures_note))
-    elif shown_elsewhere is not None:
-        B.append(Block("p", shown_elsewhere))
-        B += [Block("img", p, cap) for p, cap in figures]
     else:
-        if not any(p.rsplit("/", 1)[-1] == "disturbance.png" for p, _ in figures):
+        if shown_elsewhere is not None:
+            B.append(Block("p", shown_elsewhere))
+        elif not any(p.rsplit("/", 1)[-1] == "disturbance.png" for p, _ in figures):
             B.append(Block("p", "No disturbance was applied (it is zero throughout), so it has "
                                 "no figure."))
         B += [Block("img", p, cap) for p, cap in figures]
