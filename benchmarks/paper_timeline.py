@@ -35,9 +35,7 @@ def main() -> None:
     sc = builtin_scenario("paper")
     warm(items_for(sc))
     paper._job = _timed                     # forked workers inherit it
-    kinds = {c.name: c.type for c in sc.controllers}
-    jobs = sorted(paper.paper_jobs(sc),
-                  key=lambda j: paper._cost_rank(j[1], kinds.get(j[2], "mpc")))
+    jobs = paper.run_order(paper.paper_jobs(sc), sc)
     _T0[0] = time.time()
     res = paper._run_jobs(jobs, sc, a.workers, lambda k: None)
     end = time.time() - _T0[0]

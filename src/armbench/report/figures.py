@@ -296,6 +296,8 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
     fz = None if fuzzy_name is None else results.get(fuzzy_name)
     if fuzzy_ctrl is not None:
         figs["fig02_03_membership"] = partial(_membership, fuzzy_ctrl, fz)
+    if transient:             # the next slowest: started last, it would end alone
+        figs["fig_transient"] = partial(_transient, transient)
     figs["fig04_disturbance"] = partial(_disturbance, first)
     if fz is not None and "K1" in fz.signals:
         figs["fig05_fuzzy_gains"] = partial(_gains, fz)
@@ -310,8 +312,6 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
         figs[f"fig{14 + j}_u{j + 1}"] = partial(
             _series, results, lambda r, j=j: r.u[:, j], FIGURES[f"fig{14 + j}_u{j + 1}"],
             f"u{j + 1} (N*m)")
-    if transient:
-        figs["fig_transient"] = partial(_transient, transient)
     jobs = [(build, ((folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})))
             for stem, build in figs.items()]
     if queue is None:

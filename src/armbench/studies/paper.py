@@ -207,19 +207,40 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
     return out
 
 
-def _cost_rank(kind: str, ctype: str) -> tuple[int, int]:
-    """Sort key of a run by its expected cost, largest first: the sampled MPCs and the
-    full-length runs under step halving before the short ones and ode4 at 0.01 s.  The
-    forensics go first: on a first run they compile a kernel of their own (about 3 s).
-    Then the fuzzy run without the disturbance, the study's longest by far (1.8 s warm,
-    a third of all the runs: it halves to the finest step, docs/numerics.md): started
-    any later, it ends alone while the other workers wait."""
-    if (kind, ctype) == ("undisturbed", "fuzzy"):
-        return -1, 0
-    by_kind = {"forensics": -2, "mpc_variant": 0, "main": 1, "undisturbed": 2, "short": 3,
-               "transient": 4, "simulink": 5}
-    by_type = {"mpc": 0, "ltv_mpc": 0, "offset_free_mpc": 0, "fuzzy": 1}
-    return by_kind.get(kind, 2), by_type.get(ctype, 2)
+#: Rough warm cost in seconds of each run of the built-in study on this project's 2-core
+#: machine (``python benchmarks/paper_timeline.py``), by (kind, controller type): only the
+#: order of the pool's queue, which changes no result.  Fuzzy runs pay the exact inference,
+#: runs without the disturbance halve to the finest step (Coulomb friction at velocity
+#: reversals, docs/numerics.md), the sampled MPCs solve a QP at every sample.
+_COST = {("undisturbed", "fuzzy"): 3.4, ("main", "fuzzy"): 0.9, ("undisturbed", None): 0.55,
+         ("transient", "fuzzy"): 0.53, ("main", "mpc"): 0.52, ("mpc_variant", "mpc"): 0.5,
+         ("undisturbed", "mpc"): 0.14, ("transient", None): 0.05, ("main", None): 0.03,
+         ("simulink", None): 0.01}
+#: MPC variants that cost less than the others: relinearised at rest without preview
+#: (fewer QP iterations), and the paper's model, which diverges within a second.
+_VARIANT_COST = {"mpc_ltv_rest": 0.27, "mpc_paper_model": 0.01}
+_MPC_TYPES = ("mpc", "ltv_mpc", "offset_free_mpc")
+
+
+def _cost_rank(kind: str, ctype: str, name: str = "") -> tuple[int, float]:
+    """Sort key of a run by its expected cost, largest first (:data:`_COST`), so that the
+    last runs of the pool are short ones and no worker ends alone with a long one.  The
+    forensics go first: on a first run they compile a kernel of their own (about 3 s)."""
+    if kind == "forensics":
+        return 0, 0.0
+    group = "mpc" if ctype in _MPC_TYPES else ctype if ctype == "fuzzy" else None
+    if kind == "mpc_variant":
+        cost = _VARIANT_COST.get(name, _COST[kind, "mpc"])
+    else:
+        cost = _COST.get((kind, group), _COST.get((kind, None), 0.1))
+    return 1, -cost
+
+
+def run_order(jobs: list[tuple], sc: Scenario) -> list[tuple]:
+    """``jobs`` (:func:`paper_jobs`) in the order the pool starts them: by
+    :func:`_cost_rank`, the dearest first (the order changes no result)."""
+    kinds = {c.name: c.type for c in sc.controllers}
+    return sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"), j[2]))
 
 
 def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> list[tuple]:
@@ -322,12 +343,10 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
             tick(f"{key} (short)")
 
     # every run in one pool, the longest first (the order changes no result)
-    kinds = {c.name: c.type for c in sc.controllers}
     for key in done:
         finished(key)
     todo = [j for j in jobs if j[0] not in done]
-    res = _run_jobs(sorted(todo, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"))), sc,
-                    workers, finished, on_started)
+    res = _run_jobs(run_order(todo, sc), sc, workers, finished, on_started)
     res.update(done)
     st = PaperStudy(sc, {n: res[n] for n in names})
     groups = {"variant": st.variants, "undisturbed": st.undisturbed,
