@@ -195,7 +195,8 @@ def test_script_ends_with_the_commands_code_its_output_and_exit_handlers():
 
 
 def test_report_tables_import_without_matplotlib():
-    """``armbench paper`` imports the writers (matplotlib) while its runs run, not before."""
+    """``armbench paper`` imports the writers (matplotlib) in a process of its own, not in
+    the one that runs the study."""
     import subprocess
     import sys
 
@@ -205,13 +206,3 @@ def test_report_tables_import_without_matplotlib():
             "print('matplotlib.pyplot' in sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.split() == ["False", "True"], r.stderr     # and the writers load it
-
-
-def test_background_import_raises_its_error_where_the_module_is_taken():
-    from armbench.cli import _Background
-
-    b = _Background("armbench._no_such_module")
-    b.start()
-    with pytest.raises(ModuleNotFoundError, match="_no_such_module"):
-        b.module()
-    assert _Background("armbench.report.tables").module().table3_rows

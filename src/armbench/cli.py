@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
+from functools import partial
 from pathlib import Path
 from typing import Annotated
 
@@ -15,6 +16,7 @@ import typer
 
 from ._cli_common import SCENARIO_HELP, _inputs, _print_notes, _scenario
 from ._console import UserError, out, progress, say
+from ._preload import Preloaded
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Simulate, compare and stress-test controllers of a two-link arm.")
@@ -140,40 +142,15 @@ def _paper_compare(trials: int, seed: int, prog, task):
     return doc, tmp / "compare"
 
 
-#: The module ``armbench paper`` imports while its runs run: the report's writers, which
-#: load matplotlib (about 0.35 s).
+#: The module that writes ``armbench paper``'s folder: the report's writers, which load
+#: matplotlib (about 0.4 s), in a process forked at the start (:class:`._preload.Preloaded`).
 REPORT_WRITERS = "armbench.report.write"
 
 
-class _Background:
-    """A module imported in a thread: :meth:`start` begins it (call it where no process
-    will be forked from this one until :meth:`module`, which waits for it: a fork copies
-    the import locks of an import under way)."""
+def _load_figure_kernels(sc) -> None:
+    from .report.figures import load_kernels
 
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self.thread = None
-
-    def start(self) -> None:
-        import importlib
-        import threading
-
-        if self.thread is None:
-            self.thread = threading.Thread(target=self._load, args=(importlib,), daemon=True)
-            self.thread.start()
-
-    def _load(self, importlib) -> None:
-        try:
-            importlib.import_module(self.name)
-        except BaseException:           # noqa: BLE001 -- raised again by module()
-            pass
-
-    def module(self):
-        import importlib
-
-        if self.thread is not None:
-            self.thread.join()
-        return importlib.import_module(self.name)     # raises here what failed there
+    load_kernels(sc)
 
 
 @app.command()
@@ -202,32 +179,35 @@ def paper(
     sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
     if sc.t_final < 1.0:
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
-    n_steps = progress_total(sc) + (1 if robustness_samples else 0)
-    notes: list[str] = []
-    with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
-        _print_notes(notes)
-        with _progress() as prog:
-            task = prog.add_task("paper study", total=n_steps)
+    # the report's writers load (matplotlib) in a process of their own, while this one
+    # starts numba and loads the kernels
+    with Preloaded(REPORT_WRITERS, warm=partial(_load_figure_kernels, sc)) as report:
+        n_steps = progress_total(sc) + (1 if robustness_samples else 0)
+        notes: list[str] = []
+        with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
+            _print_notes(notes)
+            with _progress() as prog:
+                task = prog.add_task("paper study", total=n_steps)
 
-            def tick(msg: str) -> None:
-                prog.advance(task)
-                prog.update(task, description=f"{msg}: done")
+                def tick(msg: str) -> None:
+                    prog.advance(task)
+                    prog.update(task, description=f"{msg}: done")
 
-            early: dict = {}
-            _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
-            report = _Background(REPORT_WRITERS)     # matplotlib, while the runs run
-            st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
-                                 on_step=tick, done=early, on_started=report.start)
-            write_paper_outputs = report.module().write_paper_outputs   # before any fork
-            fair = _paper_compare(compare_trials, seed, prog, task) if compare_trials else None
-            prog.update(task, description="writing figures and report")
-            try:
-                write_paper_outputs(st, out_dir, figures=figures, compare=fair)
-            finally:
-                if fair is not None:       # the temporary folder _paper_compare made
-                    import shutil
+                early: dict = {}
+                _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
+                st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
+                                     on_step=tick, done=early)
+                fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
+                        else None)
+                prog.update(task, description="writing figures and report")
+                try:
+                    report.call("write_paper_outputs", st, out_dir, figures=figures,
+                                compare=fair)
+                finally:
+                    if fair is not None:       # the temporary folder _paper_compare made
+                        import shutil
 
-                    shutil.rmtree(fair[1].parent, ignore_errors=True)
+                        shutil.rmtree(fair[1].parent, ignore_errors=True)
     if st.roles:
         table = Table(title="Table III: ours (paper)")
         table.add_column("index")

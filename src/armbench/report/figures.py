@@ -17,7 +17,7 @@ from ..results import Result, Status  # noqa: E402
 from ..studies.paper_features import SETTLE_BAND  # noqa: E402
 from .figure_pool import draw  # noqa: E402
 
-__all__ = ["FIGURES", "mark_clipped", "write_figures"]
+__all__ = ["FIGURES", "load_kernels", "mark_clipped", "write_figures"]
 
 COLORS = {"fuzzy": "#d62728", "pid": "#1f77b4", "mpc": "#2ca02c"}
 STATE = [("q1", "rad"), ("q1dot", "rad/s"), ("q2", "rad"), ("q2dot", "rad/s")]
@@ -276,6 +276,19 @@ def _gains(fz: Result):
 _ORDER = ["fig04_disturbance", "fig05_fuzzy_gains", *[f"fig{6 + i:02d}_x{i + 1}" for i in range(4)],
           *[f"fig{10 + i:02d}_e{i + 1}" for i in range(4)], "fig14_u1", "fig15_u2", "fig_surfaces",
           "fig02_03_membership", "fig_transient"]
+
+
+def load_kernels(sc) -> None:
+    """Load (from numba's cache) the kernels the figures of ``sc``'s first fuzzy controller
+    call, its systems' evaluation (the control surfaces) and the membership functions,
+    so that the figure workers forked after this inherit them."""
+    for spec in sc.controllers:
+        if spec.type == "fuzzy":
+            systems = spec.build().systems
+            for fis in systems[:2]:
+                fis.evaluate(np.zeros((1, len(fis.inputs))))
+            _mf_curves(systems[0].inputs[0], np.zeros(1))
+            return
 
 
 def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,

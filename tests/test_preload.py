@@ -1,0 +1,80 @@
+"""A module loaded in a process forked early (``armbench paper``'s report writers)."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+
+import pytest
+
+from armbench._preload import Preloaded
+
+
+def _set_flag() -> None:
+    os.environ["ARMBENCH_PRELOAD_TEST"] = "warmed"
+
+
+def test_a_call_runs_in_the_forked_process_after_its_warm_up():
+    with Preloaded("os", warm=_set_flag) as p:
+        assert p.call("getpid") != os.getpid()
+        assert p.call("getenv", "ARMBENCH_PRELOAD_TEST") == "warmed"
+        assert p.call("getenv", "ARMBENCH_PRELOAD_TEST", default="x") == "warmed"
+    assert "ARMBENCH_PRELOAD_TEST" not in os.environ      # here: untouched
+    assert p._proc is None
+
+
+def test_what_it_raises_is_raised_here_with_where():
+    with Preloaded("math") as p:
+        with pytest.raises(ValueError, match="math domain error") as e:
+            p.call("sqrt", -1.0)
+        assert any("in the report's process" in n for n in e.value.__notes__)
+        assert p.call("sqrt", 4.0) == 2.0          # and it goes on answering
+
+
+def test_an_import_error_is_raised_at_the_call():
+    with Preloaded("armbench._no_such_module") as p:
+        with pytest.raises(ModuleNotFoundError, match="_no_such_module"):
+            p.call("anything")
+
+
+def test_an_answer_that_does_not_pickle_is_named():
+    with Preloaded("threading") as p:
+        with pytest.raises(RuntimeError, match="Lock"):
+            p.call("Lock")
+
+
+def test_a_process_that_died_is_said_so():
+    p = Preloaded("os")
+    p._proc.kill()
+    p._proc.join()
+    with pytest.raises(RuntimeError, match="ended unexpectedly"):
+        p.call("getpid")
+    p.close()
+
+
+def test_interrupted_it_ends_at_once():
+    p = Preloaded("os")
+    assert p.call("getpid") > 0
+    proc = p._proc
+    p.close(interrupt=True)
+    assert proc.exitcode is not None
+
+
+def test_without_fork_the_module_loads_here(monkeypatch):
+    monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])
+    with Preloaded("os", warm=_set_flag) as p:
+        assert p.call("getpid") == os.getpid()
+    assert os.environ.pop("ARMBENCH_PRELOAD_TEST") == "warmed"
+
+
+def test_a_busy_call_is_interrupted_and_ends_by_itself():
+    """Ctrl-C here during a call there (this process is then where a KeyboardInterrupt left
+    :meth:`Preloaded.call`): the call is interrupted (SIGINT, as at a terminal) and the
+    process returns by itself (exit code 0), instead of being killed after the wait."""
+    p = Preloaded("time")
+    assert p.call("sleep", 0) is None
+    p._conn.send(("sleep", (600,), {}))
+    p._busy = True
+    proc = p._proc
+    p.close(interrupt=True)
+    assert proc.exitcode == 0
