@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import sys
-from functools import partial
 from pathlib import Path
 from typing import Annotated
 
@@ -143,14 +142,10 @@ def _paper_compare(trials: int, seed: int, prog, task):
 
 
 #: The module that writes ``armbench paper``'s folder: the report's writers, which load
-#: matplotlib (about 0.4 s), in a process forked at the start (:class:`._preload.Preloaded`).
+#: matplotlib (about 0.4 s), in a process forked at the start (:class:`._preload.Preloaded`);
+#: the fuzzy figures' values are computed here, where the kernels are loaded, so that it
+#: loads none (numba's start alone costs about as much as matplotlib).
 REPORT_WRITERS = "armbench.report.write"
-
-
-def _load_figure_kernels(sc) -> None:
-    from .report.figures import load_kernels
-
-    load_kernels(sc)
 
 
 @app.command()
@@ -171,6 +166,7 @@ def paper(
     """Reproduce the paper's study: Table III beside the paper's, Table IV measured, figures, report."""
     from rich.table import Table
 
+    from .report.fuzzy_data import fuzzy_curves, paper_fuzzy
     from .report.tables import table3_rows, table3_verdicts
     from .studies.folders import claim_output
     from .studies.paper import progress_total, run_paper_study
@@ -181,7 +177,7 @@ def paper(
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
     # the report's writers load (matplotlib) in a process of their own, while this one
     # starts numba and loads the kernels
-    with Preloaded(REPORT_WRITERS, warm=partial(_load_figure_kernels, sc)) as report:
+    with Preloaded(REPORT_WRITERS) as report:
         n_steps = progress_total(sc) + (1 if robustness_samples else 0)
         notes: list[str] = []
         with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
@@ -200,9 +196,10 @@ def paper(
                 fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
                         else None)
                 prog.update(task, description="writing figures and report")
+                fz = paper_fuzzy(st) if figures else None
                 try:
                     report.call("write_paper_outputs", st, out_dir, figures=figures,
-                                compare=fair)
+                                compare=fair, fuzzy=fuzzy_curves(fz) if fz is not None else None)
                 finally:
                     if fair is not None:       # the temporary folder _paper_compare made
                         import shutil

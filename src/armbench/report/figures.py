@@ -16,8 +16,9 @@ import numpy as np  # noqa: E402
 from ..results import Result, Status  # noqa: E402
 from ..studies.paper_features import SETTLE_BAND  # noqa: E402
 from .figure_pool import draw  # noqa: E402
+from .fuzzy_data import FuzzyCurves, mf_curves, set_axis, surface  # noqa: E402
 
-__all__ = ["FIGURES", "load_kernels", "mark_clipped", "write_figures"]
+__all__ = ["FIGURES", "mark_clipped", "write_figures"]
 
 COLORS = {"fuzzy": "#d62728", "pid": "#1f77b4", "mpc": "#2ca02c"}
 STATE = [("q1", "rad"), ("q1dot", "rad/s"), ("q2", "rad"), ("q2dot", "rad/s")]
@@ -147,15 +148,13 @@ def _series(results: dict[str, Result], key, title, ylabel, ref=None):
     return fig
 
 
-def _surfaces(fuzzy_ctrl):
+def _surfaces(fuzzy_ctrl, curves: FuzzyCurves | None = None):
     from mpl_toolkits.mplot3d import Axes3D  # noqa: F401
 
     fig = plt.figure(figsize=(10, 4.4))
     for k, fis in enumerate(fuzzy_ctrl.systems[:2]):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        (lo0, hi0), (lo1, hi1) = fis.inputs[0].range, fis.inputs[1].range
-        g0, g1 = np.meshgrid(np.linspace(lo0, hi0, 61), np.linspace(lo1, hi1, 61))
-        z = fis.evaluate(np.column_stack([g0.ravel(), g1.ravel()]))[:, 0].reshape(g0.shape)
+        g0, g1, z = curves.surfaces[k] if curves is not None else surface(fis)
         ax.plot_surface(g0, g1, z, cmap="viridis", linewidth=0, antialiased=True)
         ax.set_xlabel(f"{fis.inputs[0].name} (rad)")
         ax.set_ylabel(f"{fis.inputs[1].name} (rad/s)")
@@ -165,21 +164,9 @@ def _surfaces(fuzzy_ctrl):
     return fig
 
 
-def _mf_curves(var, x: np.ndarray) -> list[tuple[str, np.ndarray]]:
-    from ..controllers.fuzzy.membership import MF_CODES, mf_value, packed_params
-
-    out = []
-    for mf in var.mfs:
-        if mf.type not in MF_CODES:        # a Sugeno output function, not a set
-            continue
-        p = np.array(packed_params(mf.type, mf.params), dtype=float)
-        code = MF_CODES[mf.type]
-        out.append((mf.name, np.array([mf_value(code, p, 0, float(v)) for v in x])))
-    return out
-
-
-def _membership(fuzzy_ctrl, run: Result | None):
-    """Every input's and output's membership functions (Figs. 2-3), one panel each."""
+def _membership(fuzzy_ctrl, run: Result | None, curves: FuzzyCurves | None = None):
+    """Every input's and output's membership functions (Figs. 2-3), one panel each;
+    ``curves``: what :func:`.fuzzy_data.fuzzy_curves` computed (here where ``None``)."""
     systems = fuzzy_ctrl.systems
     ncol = max(len(s.inputs) + len(s.outputs) for s in systems)
     fig, axes = plt.subplots(len(systems), ncol, figsize=(3.6 * ncol, 2.6 * len(systems)),
@@ -189,8 +176,12 @@ def _membership(fuzzy_ctrl, run: Result | None):
         for j, var in enumerate(fis.inputs + fis.outputs):
             ax = axes[k][j]
             lo, hi = var.range
-            x = np.linspace(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo), 401)
-            for name, y in _mf_curves(var, x):
+            if curves is not None:
+                x, sets = curves.sets[k, j]
+            else:
+                x = set_axis(var)
+                sets = mf_curves(var, x)
+            for name, y in sets:
                 ax.plot(x, y, lw=1.2, label=name)
             is_input = j < len(fis.inputs)
             if run is not None and run.status is not Status.DIVERGED:
@@ -278,37 +269,26 @@ _ORDER = ["fig04_disturbance", "fig05_fuzzy_gains", *[f"fig{6 + i:02d}_x{i + 1}"
           "fig02_03_membership", "fig_transient"]
 
 
-def load_kernels(sc) -> None:
-    """Load (from numba's cache) the kernels the figures of ``sc``'s first fuzzy controller
-    call, its systems' evaluation (the control surfaces) and the membership functions,
-    so that the figure workers forked after this inherit them."""
-    for spec in sc.controllers:
-        if spec.type == "fuzzy":
-            systems = spec.build().systems
-            for fis in systems[:2]:
-                fis.evaluate(np.zeros((1, len(fis.inputs))))
-            _mf_curves(systems[0].inputs[0], np.zeros(1))
-            return
-
-
 def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
                   fuzzy_name: str | None = "fuzzy",
                   transient: dict[str, Result] | None = None,
-                  queue: list | None = None) -> list[Path]:
+                  queue: list | None = None, curves: FuzzyCurves | None = None) -> list[Path]:
     """Write every figure as PNG and SVG into ``folder`` (on every core:
     :mod:`.figure_pool`); returns the PNG paths.
     ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
     ``transient``: the runs from off the reference (none: no transient figure);
     ``queue``: a list to append the figures to instead of drawing them (for one
-    :func:`.figure_pool.draw` of several sets)."""
+    :func:`.figure_pool.draw` of several sets); ``curves``: the fuzzy figures' values
+    (:func:`.fuzzy_data.fuzzy_curves` of ``fuzzy_ctrl``; computed in the figures' workers
+    where ``None``)."""
     folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs: dict[str, Callable[[], object]] = {}
     if fuzzy_ctrl is not None and len(fuzzy_ctrl.systems) == 2:       # the slowest first
-        figs["fig_surfaces"] = partial(_surfaces, fuzzy_ctrl)
+        figs["fig_surfaces"] = partial(_surfaces, fuzzy_ctrl, curves)
     fz = None if fuzzy_name is None else results.get(fuzzy_name)
     if fuzzy_ctrl is not None:
-        figs["fig02_03_membership"] = partial(_membership, fuzzy_ctrl, fz)
+        figs["fig02_03_membership"] = partial(_membership, fuzzy_ctrl, fz, curves)
     if transient:             # the next slowest: started last, it would end alone
         figs["fig_transient"] = partial(_transient, transient)
     figs["fig04_disturbance"] = partial(_disturbance, first)

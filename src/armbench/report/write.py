@@ -12,6 +12,7 @@ from .compare_figures import channel_names, write_comparison_figures
 from .document import build_blocks
 from .figure_pool import draw
 from .figures import write_figures
+from .fuzzy_data import FuzzyCurves, paper_fuzzy
 from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
@@ -129,9 +130,12 @@ def _table4_md(st: PaperStudy) -> str:
 
 
 def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True,
-                        compare: tuple[dict, Path] | None = None) -> Path:
+                        compare: tuple[dict, Path] | None = None,
+                        fuzzy: FuzzyCurves | None = None) -> Path:
     """Write everything into ``out``, replacing it as a whole; ``compare``: the fair
-    comparison's document and folder, copied into ``out/compare``."""
+    comparison's document and folder, copied into ``out/compare``; ``fuzzy``: the fuzzy
+    figures' values (:func:`.fuzzy_data.fuzzy_curves` of :func:`.fuzzy_data.paper_fuzzy`,
+    computed here where ``None``)."""
     with atomic_folder(out, "paper") as stage:
         write_json(stage / "metrics.json", metrics_document(st))
         if st.roles:        # the paper's tables, for the controllers playing its own
@@ -147,13 +151,11 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
         written, compared, note = [], None, None
         if figures:
             fz_name = st.roles.get("fuzzy")
-            fz = None
-            for c in st.scenario.controllers:
-                if c.name == fz_name:
-                    fz = c.build()
+            fz = paper_fuzzy(st)
             queue: list = []          # both sets in one pool of workers
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
-                                                     transient=st.transient, queue=queue)]
+                                                     transient=st.transient, queue=queue,
+                                                     curves=fuzzy)]
             covered, signals, note = covered_by_paper(st, written)
             compared = write_comparison_figures(stage, st.main, "figures/comparison", queue,
                                                 covered=covered, covered_signals=signals)
