@@ -78,3 +78,39 @@ def test_a_busy_call_is_interrupted_and_ends_by_itself():
     proc = p._proc
     p.close(interrupt=True)
     assert proc.exitcode == 0
+
+
+@pytest.mark.slow       # a short study, and its folder written in a fresh process
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs sched_setaffinity")
+@pytest.mark.parametrize("handed", [True, False])
+def test_the_paper_report_loads_no_kernel_given_the_fuzzy_values(tmp_path, handed):
+    """``armbench paper``'s report process is forked before numba starts: handed the
+    fuzzy figures' values, it writes the whole folder (figures too) without starting
+    numba's compiler (which costs about as much as matplotlib's import); not handed them,
+    it computes them, and starts it."""
+    import pickle
+    import subprocess
+    import sys
+
+    from armbench.report.fuzzy_data import fuzzy_curves, paper_fuzzy
+    from armbench.studies.paper import run_paper_study
+    from armbench.studies.scenario import load_scenario
+    from helpers import scenario_toml
+
+    f = tmp_path / "s.toml"
+    f.write_text(scenario_toml("short", 1.0, 0.001, (0.4, 0.6), '[[controllers]]\nname = "fuzzy"'
+                               '\ntype = "fuzzy"\n[[controllers]]\nname = "pid"\ntype = "pid"\n'))
+    st = run_paper_study(load_scenario(f), robustness_samples=0, variants=False, workers=1)
+    curves = fuzzy_curves(paper_fuzzy(st)) if handed else None
+    (tmp_path / "st.pkl").write_bytes(pickle.dumps((st, curves)))
+    # one core: the figures are drawn in that process (figure_pool), where it is seen
+    code = ("import os, pickle, sys\nos.sched_setaffinity(0, {0})\n"
+            "import armbench.report.write as w\n"
+            f"st, c = pickle.loads(open({str(tmp_path / 'st.pkl')!r}, 'rb').read())\n"
+            f"w.write_paper_outputs(st, {str(tmp_path / 'out')!r}, fuzzy=c)\n"
+            "print('numba.np.arraymath' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [str(not handed)]
+    assert (tmp_path / "out" / "figures" / "fig_surfaces.svg").exists()
+    assert (tmp_path / "out" / "figures" / "fig02_03_membership.png").exists()
