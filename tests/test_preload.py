@@ -43,6 +43,16 @@ def test_an_answer_that_does_not_pickle_is_named():
             p.call("Lock")
 
 
+def test_arguments_that_do_not_pickle_raise_here_and_it_goes_on():
+    import threading
+
+    with Preloaded("builtins") as p:
+        with pytest.raises(TypeError, match="lock"):
+            p.call("id", threading.Lock())
+        assert not p._busy
+        assert p.call("len", [1, 2]) == 2
+
+
 def test_a_process_that_died_is_said_so():
     p = Preloaded("os")
     p._proc.kill()

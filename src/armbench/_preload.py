@@ -16,6 +16,7 @@ from __future__ import annotations
 import importlib
 import multiprocessing as mp
 import os
+import pickle
 import signal
 import threading
 import traceback
@@ -96,9 +97,10 @@ class Preloaded:
                 self.warm()
                 self.warm = None
             return getattr(mod, name)(*args, **kw)
-        self._busy = True
+        data = pickle.dumps((name, args, kw), protocol=pickle.HIGHEST_PROTOCOL)
+        self._busy = True           # arguments that do not pickle raise above, not busy
         try:
-            self._conn.send((name, args, kw))
+            self._conn.send_bytes(data)
             status, value = self._conn.recv()
             self._busy = False
         except (EOFError, OSError):
