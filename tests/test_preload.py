@@ -124,3 +124,31 @@ def test_the_paper_report_loads_no_kernel_given_the_fuzzy_values(tmp_path, hande
     assert r.stdout.split() == [str(not handed)]
     assert (tmp_path / "out" / "figures" / "fig_surfaces.svg").exists()
     assert (tmp_path / "out" / "figures" / "fig02_03_membership.png").exists()
+
+
+def _announce_and_sleep(path: str) -> None:
+    import time
+    from pathlib import Path
+
+    Path(path).write_text("in the call")
+    time.sleep(600)
+
+
+def test_sigterm_during_a_call_interrupts_it_as_ctrl_c_does(tmp_path):
+    """SIGTERM to every process of the command (a service manager's stop) interrupts the
+    call, so that what it was writing is cleaned up; the process then returns by itself."""
+    import pickle
+    import signal
+    import time
+
+    p = Preloaded(__name__)
+    flag = tmp_path / "flag"
+    p._conn.send_bytes(pickle.dumps(("_announce_and_sleep", (str(flag),), {})))
+    p._busy = True
+    while not flag.exists():
+        time.sleep(0.01)
+    proc = p._proc
+    os.kill(proc.pid, signal.SIGTERM)
+    proc.join(30)
+    assert proc.exitcode == 0
+    p.close()

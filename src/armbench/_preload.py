@@ -26,10 +26,15 @@ from typing import Any
 __all__ = ["Preloaded"]
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _serve(conn, module: str, warm: Callable[[], None] | None) -> None:
     """The forked process: import, warm, then answer calls until told to stop.  It is
     born ignoring Ctrl-C (SIGINT), which only interrupts a call (the caller stops it
-    otherwise)."""
+    otherwise); SIGTERM ends it, and during a call interrupts it as Ctrl-C does (what
+    the call was writing is cleaned up)."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     failed: BaseException | None = None
     try:
@@ -48,12 +53,14 @@ def _serve(conn, module: str, warm: Callable[[], None] | None) -> None:
         name, args, kw = req
         try:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, _interrupt)      # as armbench's commands do
             try:
                 if failed is not None:
                     raise failed
                 answer = ("ok", getattr(mod, name)(*args, **kw))
             finally:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
         except KeyboardInterrupt:       # what it wrote it has cleaned up, as the caller would
             return
         except BaseException as exc:   # noqa: BLE001 -- raised in the caller
