@@ -62,11 +62,14 @@ def touch(item: Item) -> float:
     simulate(arm, ctrl, sc.reference.build(), sc.disturbance.build(), 2 * h, x0=sc.x0,
              integrator=RK4(h, check=False), record_dt=None)
     systems = getattr(ctrl, "systems", None)
-    if systems:                          # the report's control surfaces evaluate the systems
+    if systems:        # the report's fuzzy figures evaluate the systems and their sets
         import numpy as np
+
+        from ..report.fuzzy_data import mf_curves
 
         for fis in systems[:2]:
             fis.evaluate(np.zeros((1, len(fis.inputs))))
+        mf_curves(systems[0].inputs[0], np.zeros(1))
     return time.perf_counter() - t0
 
 
