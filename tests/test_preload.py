@@ -152,3 +152,40 @@ def test_sigterm_during_a_call_interrupts_it_as_ctrl_c_does(tmp_path):
     proc.join(30)
     assert proc.exitcode == 0
     p.close()
+
+
+def test_a_worker_ends_once_its_parent_is_gone(tmp_path):
+    """``end_with_parent``: a worker whose parent was killed (SIGKILL) ends by itself
+    instead of waiting for ever on its pool's queue."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pidfile = tmp_path / "child"
+    code = ("import os, sys, time\nfrom armbench._system import end_with_parent\n"
+            "pid = os.fork()\n"
+            "if pid == 0:\n"
+            "    end_with_parent(0.05)\n"
+            f"    open({str(pidfile)!r}, 'w').write(str(os.getpid()))\n"
+            "    time.sleep(600)\n"
+            "    os._exit(0)\n"
+            "time.sleep(600)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    while not (pidfile.exists() and pidfile.read_text()):
+        time.sleep(0.01)
+    child = int(pidfile.read_text())
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    stat = f"/proc/{child}/stat"
+    for _ in range(1000):                # it checks every 0.05 s
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        if os.path.exists(stat) and open(stat).read().split(")")[-1].split()[0] == "Z":
+            break                        # ended, not yet reaped by its new parent
+        time.sleep(0.01)
+    else:
+        os.kill(child, signal.SIGKILL)
+        raise AssertionError("the worker outlived its parent by 10 s")

@@ -30,12 +30,14 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def _serve(conn, module: str, warm: Callable[[], None] | None) -> None:
+def _serve(conn, mine, module: str, warm: Callable[[], None] | None) -> None:
     """The forked process: import, warm, then answer calls until told to stop.  It is
     born ignoring Ctrl-C (SIGINT), which only interrupts a call (the caller stops it
     otherwise); SIGTERM ends it, and during a call interrupts it as Ctrl-C does (what
     the call was writing is cleaned up)."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    mine.close()           # the caller's end: its end of file is then the caller's exit
+    parent = os.getppid()
     failed: BaseException | None = None
     try:
         mod = importlib.import_module(module)
@@ -45,6 +47,9 @@ def _serve(conn, module: str, warm: Callable[[], None] | None) -> None:
         failed = exc
     while True:
         try:
+            while not conn.poll(0.5):   # the caller may be gone with its end held elsewhere
+                if os.getppid() != parent:
+                    return
             req = conn.recv()
         except (EOFError, OSError):     # the caller is gone
             return
@@ -68,6 +73,8 @@ def _serve(conn, module: str, warm: Callable[[], None] | None) -> None:
             answer = ("raised", exc)
         try:
             conn.send(answer)
+        except OSError:                 # the caller is gone
+            return
         except Exception as exc:       # noqa: BLE001 -- an answer that does not pickle
             conn.send(("raised", RuntimeError(f"{name}: {answer[1]!r} ({exc})")))
 
@@ -85,7 +92,7 @@ class Preloaded:
             ctx = mp.get_context("fork")
             self._conn, theirs = ctx.Pipe()
             # not a daemon: it forks workers of its own (the figures')
-            self._proc = ctx.Process(target=_serve, args=(theirs, module, warm),
+            self._proc = ctx.Process(target=_serve, args=(theirs, self._conn, module, warm),
                                      name="armbench-report")
             main = threading.current_thread() is threading.main_thread()
             before = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import gc
 import os
+import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["cores", "forking"]
+__all__ = ["cores", "end_with_parent", "forking"]
 
 
 def cores() -> int:
@@ -32,3 +34,18 @@ def forking() -> Iterator[None]:
     finally:
         if mine:
             gc.unfreeze()
+
+
+def _watch(parent: int, every: float) -> None:
+    while os.getppid() == parent:
+        time.sleep(every)
+    os._exit(1)
+
+
+def end_with_parent(every: float = 0.5) -> None:
+    """In a worker process: end it (at once, ``os._exit``) once the process that started it
+    is gone, checked every ``every`` seconds by a daemon thread.  A worker waiting on its
+    pool's queue would otherwise wait for ever after its parent was killed (SIGKILL, or
+    the machine's out-of-memory killer), since it holds the queue's other end itself."""
+    threading.Thread(target=_watch, args=(os.getppid(), every), daemon=True,
+                     name="armbench-parent-watch").start()

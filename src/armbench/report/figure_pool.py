@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .._system import cores, forking
+from .._system import cores, end_with_parent, forking
 
 __all__ = ["Job", "build_at", "draw", "raster_dpi", "save"]
 
@@ -32,6 +32,7 @@ def _worker_signals() -> None:
 
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    end_with_parent()
 
 
 def save(fig, saves: Sequence[tuple[Path, dict]]) -> None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._system import forking
+from .._system import end_with_parent, forking
 from ..controllers.mpc import MPC
 from ..integrators import RK4
 from ..plants.linearize import jacobian, paper_model
@@ -195,7 +195,8 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                             initializer=end_with_parent) as pool:
         with forking():
             futs = {pool.submit(_job, sc.to_dict(), kind, name, opts): key
                     for key, kind, name, opts in jobs}      # forks every worker (fork start)

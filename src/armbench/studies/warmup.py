@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .._system import cores, forking
+from .._system import cores, end_with_parent, forking
 
 __all__ = ["Item", "items_for", "warm"]
 
@@ -113,7 +113,8 @@ def warm(items: list[Item], processes: int | None = None,
         total += len(extra)
         say(0, total, "compiling kernels: " + ", ".join([i[2] for i in items] +
                                                         [e[0] for e in extra]))
-        with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork")) as pool:
+        with ProcessPoolExecutor(procs, mp_context=mp.get_context("fork"),
+                                 initializer=end_with_parent) as pool:
             # the longest first, so that the last to finish is not a long one started late
             with forking():
                 futs = {pool.submit(touch, it): it[2] for it in sorted(items, key=_compile_rank)}
