@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 
 import pytest
 
@@ -39,7 +40,7 @@ def test_an_import_error_is_raised_at_the_call():
 
 def test_an_answer_that_does_not_pickle_is_named():
     with Preloaded("threading") as p:
-        with pytest.raises(RuntimeError, match="Lock"):
+        with pytest.raises(RuntimeError, match="lock.*could not be passed back"):
             p.call("Lock")
 
 
@@ -62,12 +63,20 @@ def test_a_process_that_died_is_said_so():
     p.close()
 
 
-def test_interrupted_it_ends_at_once():
+def test_closed_it_ends_by_itself_and_interrupted_at_once():
+    import signal
+
     p = Preloaded("os")
     assert p.call("getpid") > 0
     proc = p._proc
-    p.close(interrupt=True)
-    assert proc.exitcode is not None
+    p.close()
+    assert proc.exitcode == 0            # told to stop
+    with pytest.raises(RuntimeError, match="after it was closed"):
+        p.call("getpid")
+    p = Preloaded("os")
+    proc = p._proc
+    p.close(interrupt=True)              # an error here: no waiting for its import
+    assert proc.exitcode == -signal.SIGTERM
 
 
 def test_without_fork_the_module_loads_here(monkeypatch):
@@ -189,3 +198,95 @@ def test_a_worker_ends_once_its_parent_is_gone(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         raise AssertionError("the worker outlived its parent by 10 s")
+
+
+class _TwoArgError(Exception):
+    """Pickles, but does not unpickle (its ``args`` are not its ``__init__``'s)."""
+
+    def __init__(self, a, b):
+        super().__init__(f"{a} and {b}")
+
+
+def _raise_two_arg() -> None:
+    raise _TwoArgError("this", "that")
+
+
+def test_an_error_that_does_not_unpickle_is_said_with_its_type_and_text():
+    with Preloaded(__name__) as p:
+        with pytest.raises(RuntimeError, match="_TwoArgError: this and that"):
+            p.call("_raise_two_arg")
+
+
+def test_a_request_it_cannot_read_is_raised_here_and_it_goes_on():
+    """A class made here after the fork is not there: the call raises, the process stays."""
+    p = Preloaded("builtins")
+    late = type("_Late", (), {"__module__": __name__, "__qualname__": "_Late"})
+    globals()["_Late"] = late
+    try:
+        with pytest.raises(AttributeError, match="_Late"):
+            p.call("id", late())
+        assert p.call("len", "abc") == 3
+    finally:
+        del globals()["_Late"]
+        p.close()
+
+
+def _sleep_then_clean(flag: str, done: str) -> None:
+    import time
+    from pathlib import Path
+
+    Path(flag).write_text("in the call")
+    try:
+        time.sleep(600)
+    except KeyboardInterrupt:
+        t = time.monotonic()
+        while time.monotonic() - t < 1.0:   # a clean-up that takes a while
+            pass
+        Path(done).write_text("cleaned up")
+        raise
+
+
+def test_ctrl_c_to_every_process_leaves_its_clean_up_uncut(tmp_path):
+    """A terminal's Ctrl-C reaches both processes; this one then sends another to be sure
+    (``close(interrupt=True)``): the second is ignored, the clean-up runs to its end."""
+    import pickle
+    import signal
+    import time
+
+    p = Preloaded(__name__)
+    flag, done = tmp_path / "flag", tmp_path / "done"
+    p._conn.send_bytes(pickle.dumps(("_sleep_then_clean", (str(flag), str(done)), {})))
+    p._busy = True
+    while not flag.exists():
+        time.sleep(0.01)
+    proc = p._proc
+    os.kill(proc.pid, signal.SIGINT)          # the terminal's
+    p.close(interrupt=True)                   # and ours, 0.5 s later
+    assert proc.exitcode == 0
+    assert done.read_text() == "cleaned up"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the kernel's parent-death signal")
+def test_its_caller_killed_during_a_call_it_cleans_up_and_ends(tmp_path):
+    """The caller SIGKILLed (its lock on the folder gone with it): the call is interrupted
+    and cleans up, instead of writing on."""
+    import signal
+    import subprocess
+    import time
+
+    flag, done = tmp_path / "flag", tmp_path / "done"
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = (f"import sys\nsys.path.insert(0, {here!r})\n"
+            "from armbench._preload import Preloaded\n"
+            "p = Preloaded('test_preload')\n"
+            f"p.call('_sleep_then_clean', {str(flag)!r}, {str(done)!r})\n")
+    caller = subprocess.Popen([sys.executable, "-c", code])
+    while not flag.exists():
+        time.sleep(0.01)
+    caller.send_signal(signal.SIGKILL)
+    caller.wait()
+    for _ in range(1000):
+        if done.exists():
+            break
+        time.sleep(0.01)
+    assert done.read_text() == "cleaned up"

@@ -1,43 +1,83 @@
 """A module loaded in a process forked early, its functions called there later.
 
-``armbench paper`` spends its first second on one core: starting numba and loading the
-kernels, which the run workers it forks then inherit.  The report's writers load
-matplotlib (about 0.4 s of CPU), and so do the figure workers forked from the process
-that writes the report.  :class:`Preloaded` forks a process at the start that imports
-the writers (and runs ``warm``, e.g. loading the kernels the figures evaluate) on the
-other core while this one starts, and waits; :meth:`Preloaded.call` then sends it the
-arguments (pickled), runs the function there and returns its result here, or raises
-here what it raised there.  Where processes cannot fork, the module is imported here,
-at the first call.
+``armbench paper`` spends its first second on one core: starting numba's compiler and
+loading the kernels, which the run workers it forks then inherit.  The report's writers
+load matplotlib (about 0.4 s of CPU), and so do the figure workers forked from the
+process that writes the report.  :class:`Preloaded` forks a process at the start that
+imports the writers (and runs ``warm``) on the other core while this one starts, and
+waits; :meth:`Preloaded.call` then sends it the arguments (pickled), runs the function
+there and returns its result here, or raises here what it raised there.  Where processes
+cannot fork, the module is imported here, at the first call.
+
+Signals: the process ignores Ctrl-C (SIGINT) except during a call; during a call the
+first SIGINT or SIGTERM interrupts it (``KeyboardInterrupt``: what it was writing is
+cleaned up, as armbench's commands do) and any further one is ignored, so that the
+clean-up itself is not cut short.  Idle, SIGTERM ends it.  On Linux the kernel sends it
+SIGTERM when the process that made it ends (a SIGKILL included), so it never writes on
+after its caller, whose lock on the output folder is gone then; elsewhere it checks
+while idle.
 """
 
 from __future__ import annotations
 
+import atexit
 import importlib
 import multiprocessing as mp
 import os
 import pickle
+import reprlib
 import signal
+import sys
 import threading
 import traceback
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 __all__ = ["Preloaded"]
 
 
-def _interrupt(signum, frame) -> None:
+def _interrupt_once(signum, frame) -> None:
+    """The first SIGINT or SIGTERM of a call: interrupt it, and ignore any further one."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
-def _serve(conn, mine, module: str, warm: Callable[[], None] | None) -> None:
-    """The forked process: import, warm, then answer calls until told to stop.  It is
-    born ignoring Ctrl-C (SIGINT), which only interrupts a call (the caller stops it
-    otherwise); SIGTERM ends it, and during a call interrupts it as Ctrl-C does (what
-    the call was writing is cleaned up)."""
+def _end_with_caller() -> None:
+    """Linux: SIGTERM to this process when the thread that forked it ends (the caller's
+    main thread: its process)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+def _passable(answer: tuple) -> tuple:
+    """``answer``, or where it would not pickle and unpickle whole, what can be said of it."""
+    try:
+        pickle.loads(pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL))
+        return answer
+    except Exception as exc:           # noqa: BLE001 -- said instead
+        what = answer[1]
+        kind = type(what).__name__
+        text = str(what) if isinstance(what, BaseException) else reprlib.repr(what)
+        return ("raised", RuntimeError(f"{kind}: {text} (it could not be passed back: {exc})"))
+
+
+def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: bool) -> None:
+    """The forked process: import, warm, then answer calls until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     mine.close()           # the caller's end: its end of file is then the caller's exit
     parent = os.getppid()
+    if from_main:          # forked from another thread, that thread's end would count
+        _end_with_caller()
+    if os.getppid() != parent:
+        return
     failed: BaseException | None = None
     try:
         mod = importlib.import_module(module)
@@ -50,16 +90,17 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None) -> None:
             while not conn.poll(0.5):   # the caller may be gone with its end held elsewhere
                 if os.getppid() != parent:
                     return
-            req = conn.recv()
+            data = conn.recv_bytes()
         except (EOFError, OSError):     # the caller is gone
             return
-        if req is None:
+        if not data:                    # told to stop
             return
-        name, args, kw = req
+        name = "call"
         try:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-            signal.signal(signal.SIGTERM, _interrupt)      # as armbench's commands do
+            signal.signal(signal.SIGINT, _interrupt_once)
+            signal.signal(signal.SIGTERM, _interrupt_once)
             try:
+                name, args, kw = pickle.loads(data)
                 if failed is not None:
                     raise failed
                 answer = ("ok", getattr(mod, name)(*args, **kw))
@@ -72,80 +113,114 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None) -> None:
             exc.add_note("(in the report's process)\n" + "".join(traceback.format_exc()))
             answer = ("raised", exc)
         try:
-            conn.send(answer)
+            conn.send(_passable(answer))
         except OSError:                 # the caller is gone
             return
-        except Exception as exc:       # noqa: BLE001 -- an answer that does not pickle
-            conn.send(("raised", RuntimeError(f"{name}: {answer[1]!r} ({exc})")))
+
+
+def _stop(conn, proc) -> None:
+    """End an idle process (also at this interpreter's exit, for one never closed)."""
+    try:
+        conn.send_bytes(b"")
+    except OSError:
+        pass
+    conn.close()
+    proc.join(timeout=30)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join()
 
 
 class Preloaded:
     """``module`` imported (then ``warm()`` run) in a process forked now; see the module
-    docstring.  Use it as a context manager, or :meth:`close` it: the process ends."""
+    docstring.  Use it as a context manager, or :meth:`close` it: the process ends.  One
+    call at a time (it is not for several threads)."""
 
     def __init__(self, module: str, warm: Callable[[], None] | None = None) -> None:
         self.module = module
         self.warm = warm
         self._proc = self._conn = None
-        self._busy = False
-        if "fork" in mp.get_all_start_methods():
-            ctx = mp.get_context("fork")
-            self._conn, theirs = ctx.Pipe()
-            # not a daemon: it forks workers of its own (the figures')
-            self._proc = ctx.Process(target=_serve, args=(theirs, self._conn, module, warm),
-                                     name="armbench-report")
-            main = threading.current_thread() is threading.main_thread()
-            before = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-            try:
-                self._proc.start()          # born ignoring Ctrl-C (see _serve)
-            finally:
-                if main:
-                    signal.signal(signal.SIGINT, before)
+        self._busy = self._closed = False
+        if "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
+            return                      # imported here, at the first call
+        ctx = mp.get_context("fork")
+        mine, theirs = ctx.Pipe()
+        # not a daemon: it forks workers of its own (the figures')
+        main = threading.current_thread() is threading.main_thread()
+        proc = ctx.Process(target=_serve, args=(theirs, mine, module, warm, main),
+                           name="armbench-report")
+        before = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            proc.start()
+        except OSError:                 # no process to be had: imported here instead
+            mine.close()
+            return
+        finally:
             theirs.close()
+            if main:
+                signal.signal(signal.SIGINT, before if before is not None else signal.SIG_DFL)
+        self._proc, self._conn = proc, mine
+        # one never closed is stopped at exit, before multiprocessing would wait for it
+        self._at_exit = partial(_stop, mine, proc)
+        atexit.register(self._at_exit)
 
     def call(self, name: str, *args: Any, **kw: Any) -> Any:
         """``module.name(*args, **kw)``, run in the forked process (here where there is none)."""
+        if self._closed:
+            raise RuntimeError(f"{self.module}: called after it was closed")
         if self._proc is None:
             mod = importlib.import_module(self.module)
             if self.warm is not None:
                 self.warm()
                 self.warm = None
             return getattr(mod, name)(*args, **kw)
+        if self._busy:                  # a call before was interrupted: its answer is due
+            raise RuntimeError(f"{self.module}: a call was interrupted; close it")
         data = pickle.dumps((name, args, kw), protocol=pickle.HIGHEST_PROTOCOL)
         self._busy = True           # arguments that do not pickle raise above, not busy
         try:
             self._conn.send_bytes(data)
-            status, value = self._conn.recv()
-            self._busy = False
+            del data
+            answer = self._conn.recv_bytes()
         except (EOFError, OSError):
-            self._busy = False
             code = self._proc.exitcode if self._proc is not None else None
             raise RuntimeError(f"the process writing the report ended unexpectedly "
                                f"(exit code {code})") from None
+        self._busy = False
+        try:
+            status, value = pickle.loads(answer)
+        except Exception as exc:       # noqa: BLE001 -- said instead
+            raise RuntimeError(f"{name}: its answer could not be read here ({exc})") from None
         if status == "raised":
             raise value
         return value
 
     def close(self, interrupt: bool = False) -> None:
         """Tell the process to stop and wait for it (it ends at once when idle);
-        ``interrupt``: interrupt what it is doing first (Ctrl-C: it cleans up what it was
-        writing, as this process would)."""
+        ``interrupt`` (this process is unwinding from an error or Ctrl-C): interrupt a
+        call under way (it cleans up what it was writing), and end an idle process at
+        once, whatever it was importing."""
+        self._closed = True
         if self._proc is None:
             return
         proc, self._proc = self._proc, None
+        atexit.unregister(self._at_exit)
         if interrupt and self._busy:    # a Ctrl-C at the terminal reached it too
             proc.join(timeout=0.5)
             if proc.is_alive():
-                os.kill(proc.pid, signal.SIGINT)
-        try:
-            self._conn.send(None)
-        except OSError:
-            pass
-        self._conn.close()
-        proc.join(timeout=30 if self._busy or not interrupt else 1)
-        if proc.is_alive():             # importing, or stuck: nothing of its own to clean up
-            proc.terminate()
+                os.kill(proc.pid, signal.SIGINT)      # ignored if it is already unwinding
+            self._conn.close()
+            proc.join(timeout=30)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+            return
+        if interrupt:
+            self._conn.close()
+            proc.terminate()            # idle: nothing of its own to clean up
             proc.join()
+            return
+        _stop(self._conn, proc)
 
     def __enter__(self) -> Preloaded:
         return self

@@ -196,8 +196,8 @@ def paper(
                 fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
                         else None)
                 prog.update(task, description="writing figures and report")
-                fz = paper_fuzzy(st) if figures else None
                 try:
+                    fz = paper_fuzzy(st) if figures else None
                     report.call("write_paper_outputs", st, out_dir, figures=figures,
                                 compare=fair, fuzzy=fuzzy_curves(fz) if fz is not None else None)
                 finally:
