@@ -290,3 +290,29 @@ def test_its_caller_killed_during_a_call_it_cleans_up_and_ends(tmp_path):
             break
         time.sleep(0.01)
     assert done.read_text() == "cleaned up"
+
+
+@pytest.mark.slow       # a short study through the command line
+def test_armbench_paper_forks_the_report_process_before_the_compiler_starts(tmp_path):
+    import subprocess
+
+    from helpers import scenario_toml
+
+    f = tmp_path / "s.toml"
+    f.write_text(scenario_toml("short", 1.0, 0.001, (0.4, 0.6),
+                               '[[controllers]]\nname = "pid"\ntype = "pid"\n'))
+    code = ("import sys\nimport armbench.cli as c\nreal = c.Preloaded\n"
+            "class P(real):\n"
+            "    def __init__(self, *a, **k):\n"
+            "        print('started:', 'numba.np.arraymath' in sys.modules)\n"
+            "        super().__init__(*a, **k)\n"
+            "c.Preloaded = P\n"
+            "try:\n"
+            f"    c.main(['paper', '--scenario', {str(f)!r}, '--out', {str(tmp_path / 'o')!r},"
+            " '--robustness-samples', '0', '--compare-trials', '0'])\n"
+            "except SystemExit as e:\n"
+            "    assert not e.code, e.code\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "started: False" in r.stdout
+    assert (tmp_path / "o" / "report.html").exists()
