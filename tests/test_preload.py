@@ -63,8 +63,16 @@ def test_a_process_that_died_is_said_so():
     p.close()
 
 
+def _long_warm_up() -> None:
+    import time
+
+    time.sleep(600)
+
+
 def test_closed_it_ends_by_itself_and_interrupted_at_once():
-    import signal
+    """Closed, it is told to stop and ends by itself; closed on an error, it is ended at
+    once, not waited for (its warm-up would take 600 s; a stop waits up to 30 s)."""
+    import time
 
     p = Preloaded("os")
     assert p.call("getpid") > 0
@@ -73,10 +81,12 @@ def test_closed_it_ends_by_itself_and_interrupted_at_once():
     assert proc.exitcode == 0            # told to stop
     with pytest.raises(RuntimeError, match="after it was closed"):
         p.call("getpid")
-    p = Preloaded("os")
+    p = Preloaded("os", warm=_long_warm_up)
     proc = p._proc
-    p.close(interrupt=True)              # an error here: no waiting for its import
-    assert proc.exitcode == -signal.SIGTERM
+    t = time.monotonic()
+    p.close(interrupt=True)
+    assert proc.exitcode != 0
+    assert time.monotonic() - t < 20     # ended, not waited for
 
 
 def test_without_fork_the_module_loads_here(monkeypatch):

@@ -9,7 +9,8 @@ waits; :meth:`Preloaded.call` then sends it the arguments (pickled), runs the fu
 there and returns its result here, or raises here what it raised there.  Where processes
 cannot fork, the module is imported here, at the first call.
 
-Signals: the process ignores Ctrl-C (SIGINT) except during a call; during a call the
+Signals (held back over the fork, so that none reaches the process before its own
+handlers are set): it ignores Ctrl-C (SIGINT) except during a call; during a call the
 first SIGINT or SIGTERM interrupts it (``KeyboardInterrupt``: what it was writing is
 cleaned up, as armbench's commands do) and any further one is ignored, so that the
 clean-up itself is not cut short.  Idle, SIGTERM ends it.  On Linux the kernel sends it
@@ -35,6 +36,9 @@ from functools import partial
 from typing import Any
 
 __all__ = ["Preloaded"]
+
+#: The signals held back while the process forks (where signals can be held).
+_HELD = {signal.SIGINT, signal.SIGTERM} if hasattr(signal, "pthread_sigmask") else set()
 
 
 def _interrupt_once(signum, frame) -> None:
@@ -72,6 +76,8 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: 
     """The forked process: import, warm, then answer calls until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if _HELD:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
     mine.close()           # the caller's end: its end of file is then the caller's exit
     parent = os.getppid()
     if from_main:          # forked from another thread, that thread's end would count
@@ -149,7 +155,8 @@ class Preloaded:
         main = threading.current_thread() is threading.main_thread()
         proc = ctx.Process(target=_serve, args=(theirs, mine, module, warm, main),
                            name="armbench-report")
-        before = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        # held back over the fork: the process takes them once its own handlers are set
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD) if _HELD else None
         try:
             proc.start()
         except OSError:                 # no process to be had: imported here instead
@@ -157,8 +164,8 @@ class Preloaded:
             return
         finally:
             theirs.close()
-            if main:
-                signal.signal(signal.SIGINT, before if before is not None else signal.SIG_DFL)
+            if mask is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         self._proc, self._conn = proc, mine
         # one never closed is stopped at exit, before multiprocessing would wait for it
         self._at_exit = partial(_stop, mine, proc)
