@@ -206,3 +206,20 @@ def test_report_tables_import_without_matplotlib():
             "print('matplotlib.pyplot' in sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.split() == ["False", "True"], r.stderr     # and the writers load it
+
+
+@pytest.mark.parametrize("command, kept", [("paper", None), ("run", None),
+                                           ("montecarlo", "Monte-Carlo chunks"),
+                                           ("tune", "trials"), ("compare", "trials")])
+def test_an_interrupt_says_what_is_kept_by_the_command(monkeypatch, capsys, command, kept):
+    """Ctrl-C (click's abort, reported as a return code): exit 130 and one line that says
+    what a rerun resumes from, only for the commands that keep anything."""
+    import armbench.cli as cli
+
+    monkeypatch.setattr(cli, "app", lambda args, standalone_mode: 1)
+    with pytest.raises(SystemExit) as e:
+        cli.main([command, "x.toml"])
+    assert e.value.code == 130
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("interrupted")
+    assert (kept in err) if kept else err == "interrupted"

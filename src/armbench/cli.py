@@ -286,6 +286,13 @@ def _terminate(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+#: What an interrupted command keeps, by command (the others keep nothing: their folder
+#: is written whole at the end, or not at all).
+_RESUMES = {"montecarlo": " (completed Monte-Carlo chunks are kept; rerun to resume)",
+            "tune": " (completed trials are kept in its study; rerun to resume)",
+            "compare": " (completed trials are kept in its studies; rerun to resume)"}
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: maps bad input to exit 2 and internal failures to exit 1."""
     import signal
@@ -304,7 +311,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         rv = app(args=args, standalone_mode=False)
         if isinstance(rv, int) and rv != 0:   # click reports an abort (Ctrl-C) this way
-            _line("interrupted (completed Monte-Carlo chunks are kept; rerun to resume)")
+            _line("interrupted" + _RESUMES.get(args[0] if args else "", ""))
             sys.exit(130)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
