@@ -210,21 +210,34 @@ def test_a_worker_ends_once_its_parent_is_gone(tmp_path):
         raise AssertionError("the worker outlived its parent by 10 s")
 
 
-class _TwoArgError(Exception):
-    """Pickles, but does not unpickle (its ``args`` are not its ``__init__``'s)."""
-
-    def __init__(self, a, b):
-        super().__init__(f"{a} and {b}")
+def _cannot_be_made_again(*args):
+    raise TypeError("cannot be made again")
 
 
-def _raise_two_arg() -> None:
-    raise _TwoArgError("this", "that")
+class _Unloadable:
+    """Pickles, but does not unpickle."""
+
+    def __reduce__(self):
+        return (_cannot_be_made_again, ())
+
+    def __repr__(self):
+        return "<an unloadable answer>"
 
 
-def test_an_error_that_does_not_unpickle_is_said_with_its_type_and_text():
+def _unloadable() -> _Unloadable:
+    return _Unloadable()
+
+
+def _forty_two() -> int:
+    return 42
+
+
+def test_an_answer_that_does_not_unpickle_is_said_with_its_type():
     with Preloaded(__name__) as p:
-        with pytest.raises(RuntimeError, match="_TwoArgError: this and that"):
-            p.call("_raise_two_arg")
+        with pytest.raises(RuntimeError, match="_Unloadable: <an unloadable answer>.*"
+                                               "cannot be made again"):
+            p.call("_unloadable")
+        assert p.call("_forty_two") == 42       # and it goes on answering
 
 
 def test_a_request_it_cannot_read_is_raised_here_and_it_goes_on():
