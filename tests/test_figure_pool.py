@@ -92,10 +92,71 @@ def test_save_draws_a_laid_out_figure_once_per_file_and_writes_what_savefig_writ
                 save(fig, saves)
     assert n_plain[0] == 4          # matplotlib: a layout pass and a render for each file
     assert n_ours[0] == 2
-    for ext in ("png", "svg"):
-        assert (tmp_path / f"plain.{ext}").read_bytes() == (tmp_path / f"ours.{ext}").read_bytes()
+    assert (tmp_path / "plain.svg").read_bytes() == (tmp_path / "ours.svg").read_bytes()
+    assert _pixels(tmp_path / "plain.png") == _pixels(tmp_path / "ours.png")
     plt.close(plain)
     plt.close(ours)
+
+
+def _pixels(path):
+    """A PNG's size, resolution, ``Software`` text and RGBA pixels (whatever its mode)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return (im.size, tuple(round(v, 3) for v in im.info["dpi"]), im.info.get("Software"),
+                np.asarray(im.convert("RGBA")).tobytes())
+
+
+def _mode(path) -> str:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return im.mode
+
+
+@pytest.mark.parametrize("transparent", [False, True])
+def test_a_png_has_savefigs_pixels_and_metadata_rgb_when_opaque(tmp_path, transparent):
+    """``save`` writes a PNG of the pixels ``savefig`` writes (the same size, resolution and
+    ``Software`` text), as RGB when every pixel is opaque (savefig: RGBA always) and as
+    RGBA when any is not; and no larger than savefig's."""
+    def build():
+        fig, ax = plt.subplots(figsize=(3, 2))
+        ax.plot(np.linspace(0, 1, 500), np.sin(np.linspace(0, 30, 500)), label="sin")
+        ax.legend()
+        if transparent:
+            fig.patch.set_alpha(0.0)
+            ax.patch.set_alpha(0.3)
+        return fig
+
+    plain, ours = build(), build()
+    plain.savefig(tmp_path / "plain.png", dpi=90)
+    save(ours, [(tmp_path / "ours.png", {"dpi": 90})])
+    assert _pixels(tmp_path / "plain.png") == _pixels(tmp_path / "ours.png")
+    assert _mode(tmp_path / "plain.png") == "RGBA"
+    assert _mode(tmp_path / "ours.png") == ("RGBA" if transparent else "RGB")
+    if not transparent:
+        assert (tmp_path / "ours.png").stat().st_size < (tmp_path / "plain.png").stat().st_size
+    plt.close(plain)
+    plt.close(ours)
+
+
+def test_a_png_with_other_options_or_another_canvas_is_savefigs_own(tmp_path):
+    """Options beyond the resolution (here a tight bounding box), and a figure made
+    without pyplot (no Agg canvas of its own), go to ``savefig`` unchanged."""
+    from matplotlib.figure import Figure
+
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([0, 1], [1, 0])
+    kw = {"dpi": 70, "bbox_inches": "tight"}
+    fig.savefig(tmp_path / "plain.png", **kw)
+    save(fig, [(tmp_path / "ours.png", kw)])
+    assert (tmp_path / "plain.png").read_bytes() == (tmp_path / "ours.png").read_bytes()
+    plt.close(fig)
+    bare = Figure(figsize=(2, 2))
+    bare.add_subplot().plot([0, 1], [0, 1])
+    bare.savefig(tmp_path / "bare_plain.png", dpi=50)
+    save(bare, [(tmp_path / "bare_ours.png", {"dpi": 50})])
+    assert _pixels(tmp_path / "bare_plain.png") == _pixels(tmp_path / "bare_ours.png")
 
 
 def test_save_keeps_a_real_layout_engine(tmp_path):
@@ -111,7 +172,7 @@ def test_save_keeps_a_real_layout_engine(tmp_path):
     plain.savefig(tmp_path / "plain.png", dpi=60)
     save(ours, [(tmp_path / "ours.png", {"dpi": 60})])
     assert ours.get_layout_engine().__class__.__name__ == "ConstrainedLayoutEngine"
-    assert (tmp_path / "plain.png").read_bytes() == (tmp_path / "ours.png").read_bytes()
+    assert _pixels(tmp_path / "plain.png") == _pixels(tmp_path / "ours.png")
     plt.close(plain)
     plt.close(ours)
 

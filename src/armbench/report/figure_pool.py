@@ -52,7 +52,55 @@ def save(fig, saves: Sequence[tuple[Path, dict]]) -> None:
         with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
             fig.set_layout_engine(None)
     for path, kw in saves:
-        fig.savefig(path, **kw)
+        if _plain_png(path, kw):
+            _save_png(fig, path, kw.get("dpi"))
+        else:
+            fig.savefig(path, **kw)
+
+
+#: zlib's level for the PNGs :func:`save` writes: 3 against Pillow's default 6 takes less
+#: than half the time for files about 5 % larger (on the study's figures, RGB at 3 is
+#: still smaller than the RGBA at 6 that matplotlib writes).
+PNG_LEVEL = 3
+
+
+def _plain_png(path, kw: dict) -> bool:
+    fmt = kw.get("format") or Path(path).suffix.lstrip(".").lower()
+    return fmt == "png" and set(kw) <= {"dpi", "format"}
+
+
+def _save_png(fig, path, dpi) -> None:
+    """What ``fig.savefig(path, dpi=dpi)`` writes, pixel for pixel, but as an RGB image
+    when every pixel is opaque (matplotlib writes RGBA always: a quarter of the bytes to
+    compress is the constant alpha), at zlib level :data:`PNG_LEVEL`.  The figure is drawn
+    by ``savefig`` itself (into a raw RGBA buffer), with the same metadata (``Software``
+    and the resolution)."""
+    import io
+
+    import matplotlib as mpl
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image, PngImagePlugin
+
+    if not isinstance(fig.canvas, FigureCanvasAgg):  # savefig would draw on a canvas of its own
+        fig.savefig(path, dpi=dpi)
+        return
+    if dpi is None:
+        dpi = mpl.rcParams["savefig.dpi"]
+    res = fig.dpi if dpi == "figure" else float(dpi)
+    raw = io.BytesIO()
+    fig.savefig(raw, format="rgba", dpi=res)
+    rgba = np.asarray(fig.canvas.buffer_rgba())      # what that savefig drew, with its shape
+    if rgba.nbytes != raw.getbuffer().nbytes:        # not the renderer it drew with
+        fig.savefig(path, dpi=dpi)
+        return
+    h, w, _ = rgba.shape
+    img = Image.frombuffer("RGBA", (w, h), rgba, "raw", "RGBA", 0, 1)
+    if (rgba.view("<u4") >= 0xFF000000).all():    # every alpha 255: byte 3, read little-endian
+        img = img.convert("RGB")
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{mpl.__version__}, https://matplotlib.org/")
+    img.save(path, format="png", pnginfo=info, dpi=(res, res), compress_level=PNG_LEVEL)
 
 
 def raster_dpi(saves: Sequence[tuple[Path, dict]]) -> float | None:
