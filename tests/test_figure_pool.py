@@ -265,3 +265,15 @@ def test_a_figure_built_at_its_png_resolution_is_measured_once_for_layout_and_pn
     assert counts["at_png"][1] == 0                              # found measured
     sizes = {Image.open(tmp_path / f"{h}.png").size for h in counts}
     assert sizes == {(440, 330)}
+
+
+def test_render_keeps_in_memory_the_files_draw_writes(tmp_path):
+    """``render``: a job's files as bytes, the PNG byte for byte what ``draw`` writes (the
+    SVG aside: its ids are salted at random)."""
+    from armbench.report.figure_pool import render
+
+    job = _jobs(tmp_path, 1)[0]
+    png, svg = render(job)
+    draw([job], workers=1)
+    assert png == (tmp_path / "f0.png").read_bytes()
+    assert svg.startswith(b"<?xml") and b"<svg" in svg

@@ -339,3 +339,70 @@ def test_armbench_paper_forks_the_report_process_before_the_compiler_starts(tmp_
     assert r.returncode == 0, r.stderr
     assert "started: False" in r.stdout
     assert (tmp_path / "o" / "report.html").exists()
+
+
+def _slow_warm_up() -> None:
+    import time
+
+    time.sleep(1.0)
+
+
+def test_a_call_sent_ahead_runs_there_while_this_process_goes_on():
+    """``ahead``: sent, it returns at once (a request larger than the pipe's buffer too,
+    to a process still warming up); the next call collects its answer first, so the two
+    run in order; without a forked process nothing runs ahead."""
+    import time
+
+    with Preloaded(__name__, warm=_slow_warm_up) as p:
+        t = time.monotonic()
+        assert p.ahead("_remember", "x" * 4_000_000)
+        assert time.monotonic() - t < 0.5        # not waiting for the warm-up to read it
+        assert p.call("_recall") == "x" * 4_000_000
+        assert not p._ahead
+    assert _REMEMBERED == []                     # here: untouched
+
+
+_REMEMBERED: list = []
+
+
+def _remember(value) -> None:
+    _REMEMBERED.append(value)
+
+
+def _recall():
+    return _REMEMBERED[-1]
+
+
+def test_what_a_call_sent_ahead_raised_is_raised_at_the_next_call():
+    with Preloaded("math") as p:
+        assert p.ahead("sqrt", -1.0)
+        assert p.ahead("sqrt", 9.0)
+        with pytest.raises(ValueError, match="math domain error"):
+            p.call("sqrt", 4.0)             # not sent: the error first
+        assert not p._ahead and not p._busy
+        assert p.call("sqrt", 4.0) == 2.0
+
+
+def test_without_fork_nothing_runs_ahead(monkeypatch):
+    monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])
+    with Preloaded(__name__) as p:
+        assert p.ahead("_remember", "ahead") is False
+        assert "ahead" not in _REMEMBERED
+
+
+def test_closed_with_a_call_ahead_it_ends_and_on_an_error_at_once():
+    """Closed with a call sent ahead, it is stopped once that call is done; closed on an
+    error, it is ended at once (what runs ahead leaves nothing behind)."""
+    import time
+
+    p = Preloaded("time")
+    assert p.ahead("sleep", 0.2)
+    proc = p._proc
+    p.close()
+    assert proc.exitcode == 0
+    p = Preloaded("time")
+    assert p.ahead("sleep", 600)
+    proc = p._proc
+    t = time.monotonic()
+    p.close(interrupt=True)
+    assert proc.exitcode != 0 and time.monotonic() - t < 20

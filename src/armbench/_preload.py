@@ -6,8 +6,11 @@ load matplotlib (about 0.4 s of CPU), and so do the figure workers forked from t
 process that writes the report.  :class:`Preloaded` forks a process at the start that
 imports the writers (and runs ``warm``) on the other core while this one starts, and
 waits; :meth:`Preloaded.call` then sends it the arguments (pickled), runs the function
-there and returns its result here, or raises here what it raised there.  Where processes
-cannot fork, the module is imported here, at the first call.
+there and returns its result here, or raises here what it raised there.
+:meth:`Preloaded.ahead` sends a call without waiting for it (work that saves time later,
+done there while this process goes on); the next call first collects its answer.  Where
+processes cannot fork, the module is imported here, at the first call, and nothing runs
+ahead.
 
 Signals (held back over the fork, so that none reaches the process before its own
 handlers are set): it ignores Ctrl-C (SIGINT) except during a call; during a call the
@@ -33,7 +36,7 @@ import threading
 import traceback
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = ["Preloaded"]
 
@@ -124,8 +127,15 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: 
             return
 
 
+def _end(conn, proc) -> None:
+    """At this interpreter's exit, end a process never closed (idle, or running ahead)."""
+    conn.close()
+    proc.terminate()
+    proc.join()
+
+
 def _stop(conn, proc) -> None:
-    """End an idle process (also at this interpreter's exit, for one never closed)."""
+    """End an idle process."""
     try:
         conn.send_bytes(b"")
     except OSError:
@@ -147,6 +157,8 @@ class Preloaded:
         self.warm = warm
         self._proc = self._conn = None
         self._busy = self._closed = False
+        self._ahead: list[str] = []     # calls sent ahead, their answers not read yet
+        self._sending: threading.Thread | None = None
         if "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
             return                      # imported here, at the first call
         ctx = mp.get_context("fork")
@@ -168,11 +180,13 @@ class Preloaded:
                 signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         self._proc, self._conn = proc, mine
         # one never closed is stopped at exit, before multiprocessing would wait for it
-        self._at_exit = partial(_stop, mine, proc)
+        self._at_exit = partial(_end, mine, proc)
         atexit.register(self._at_exit)
 
     def call(self, name: str, *args: Any, **kw: Any) -> Any:
-        """``module.name(*args, **kw)``, run in the forked process (here where there is none)."""
+        """``module.name(*args, **kw)``, run in the forked process (here where there is none).
+        The calls sent :meth:`ahead` are answered first: what one of them raised is raised
+        here, before this call is sent."""
         if self._closed:
             raise RuntimeError(f"{self.module}: called after it was closed")
         if self._proc is None:
@@ -183,24 +197,77 @@ class Preloaded:
             return getattr(mod, name)(*args, **kw)
         if self._busy:                  # a call before was interrupted: its answer is due
             raise RuntimeError(f"{self.module}: a call was interrupted; close it")
+        self._sent()
+        failed = None
+        while self._ahead:
+            status, value = self._answer(self._ahead[0])
+            self._ahead.pop(0)
+            if status == "raised" and failed is None:
+                failed = value
+        if failed is not None:
+            raise failed
         data = pickle.dumps((name, args, kw), protocol=pickle.HIGHEST_PROTOCOL)
         self._busy = True           # arguments that do not pickle raise above, not busy
         try:
             self._conn.send_bytes(data)
             del data
-            answer = self._conn.recv_bytes()
-        except (EOFError, OSError):
-            code = self._proc.exitcode if self._proc is not None else None
-            raise RuntimeError(f"the process writing the report ended unexpectedly "
-                               f"(exit code {code})") from None
+        except OSError:
+            self._ended()
+        status, value = self._answer(name)
         self._busy = False
-        try:
-            status, value = pickle.loads(answer)
-        except Exception as exc:       # noqa: BLE001 -- said instead
-            raise RuntimeError(f"{name}: its answer could not be read here ({exc})") from None
         if status == "raised":
             raise value
         return value
+
+    def ahead(self, name: str, *args: Any, **kw: Any) -> bool:
+        """Send ``module.name(*args, **kw)`` to the forked process and return at once: it
+        runs there while this process goes on, and the next :meth:`call` collects its
+        answer (raising what it raised).  For work that only saves time later and leaves
+        nothing behind (it is ended at once where this process unwinds from an error):
+        where there is no forked process nothing runs, and ``False`` is returned."""
+        if self._closed:
+            raise RuntimeError(f"{self.module}: called after it was closed")
+        if self._proc is None:
+            return False
+        if self._busy:
+            raise RuntimeError(f"{self.module}: a call was interrupted; close it")
+        data = pickle.dumps((name, args, kw), protocol=pickle.HIGHEST_PROTOCOL)
+        self._sent()
+        # sent from a thread: a request larger than the pipe's buffer would otherwise wait
+        # here until the process, perhaps still importing, reads it
+        self._sending = threading.Thread(target=self._send, args=(data,), daemon=True,
+                                         name="armbench-report-ahead")
+        self._sending.start()
+        self._ahead.append(name)
+        return True
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self._conn.send_bytes(data)
+        except OSError:                 # the process is gone: the answer's read says so
+            pass
+
+    def _sent(self) -> None:
+        """Wait until a request sent :meth:`ahead` is in the pipe whole."""
+        if self._sending is not None:
+            self._sending.join()
+            self._sending = None
+
+    def _ended(self) -> NoReturn:
+        code = self._proc.exitcode if self._proc is not None else None
+        raise RuntimeError(f"the process writing the report ended unexpectedly "
+                           f"(exit code {code})") from None
+
+    def _answer(self, name: str) -> tuple[str, Any]:
+        """The next answer from the forked process: ``("ok", value)`` or ``("raised", error)``."""
+        try:
+            answer = self._conn.recv_bytes()
+        except (EOFError, OSError):
+            self._ended()
+        try:
+            return pickle.loads(answer)
+        except Exception as exc:       # noqa: BLE001 -- said instead
+            raise RuntimeError(f"{name}: its answer could not be read here ({exc})") from None
 
     def close(self, interrupt: bool = False) -> None:
         """Tell the process to stop and wait for it (it ends at once when idle);
@@ -222,11 +289,12 @@ class Preloaded:
                 proc.terminate()
                 proc.join()
             return
-        if interrupt:
+        if interrupt:                   # idle, or running ahead (which writes nothing)
             self._conn.close()
-            proc.terminate()            # idle: nothing of its own to clean up
+            proc.terminate()
             proc.join()
             return
+        self._sent()
         _stop(self._conn, proc)
 
     def __enter__(self) -> Preloaded:

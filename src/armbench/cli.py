@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from ._cli_common import SCENARIO_HELP, _inputs, _print_notes, _scenario
+from ._cli_paper import _fuzzy_ahead, _paper_compare, _warm_paper
 from ._console import UserError, out, progress, say
 from ._preload import Preloaded
 
@@ -88,64 +89,17 @@ def run(
     say(f"report: {out_dir / 'report.html'} (and report.md{', figures/' if figures else ''})")
 
 
-#: The families of the fair comparison inside ``armbench paper``: the paper's three and
-#: the fixed-gain ablation (``armbench compare`` runs every family of the scenario).
-PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
-#: Trials of the comparison run at once, on any machine: part of its study (trial ``k`` is
-#: asked knowing trials ``0 .. k - 2``), so the numbers do not depend on the cores.
-PAPER_COMPARE_JOBS = 2
-
-
-def _warm_paper(sc, samples: int, trials: int, prog, task, early: dict) -> None:
-    """Compile the kernels of every run of the paper study first, on every core; the runs
-    of a controller whose kernels are compiled start meanwhile, their results in
-    ``early`` (by job key)."""
-    from .engine.compiled import LANE_MIN_ARMS
-    from .studies.montecarlo import _with_inference
-    from .studies.warmup import items_for, warm
-
-    items = items_for(sc)
-    if samples:
-        table = _with_inference(sc, "table")
-        items += items_for(table, [c.name for c in table.controllers if c.type == "fuzzy"],
-                           "Monte-Carlo ")
-        # its chunks run the arms together (the lane loop, for the laws that have one)
-        items += items_for(table, [c.name for c in table.controllers if c.type != "mpc"],
-                           "Monte-Carlo batches: ", arms=LANE_MIN_ARMS)
-    if trials:
-        from .studies.fair import builtin_fair
-
-        items += items_for(builtin_fair(), PAPER_FAMILIES, "fair comparison ")
-    from .studies.paper import paper_follow, warm_forensics
-
-    warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"),
-         extra=[("linear forensics", warm_forensics, (sc.to_dict(),))],
-         follow=lambda label: paper_follow(sc, label), results=early)
-
-
-def _paper_compare(trials: int, seed: int, prog, task):
-    """The fair comparison on the paper's families, in a temporary folder."""
-    import tempfile
-
-    from .studies.fair import builtin_fair, run_compare
-
-    tmp = Path(tempfile.mkdtemp(prefix="armbench-compare-"))
-
-    def tick(msg, done=None, total=None):
-        prog.update(task, description=f"fair comparison: {msg}"
-                    + (f" ({done}/{total})" if total else ""))
-
-    doc = run_compare(builtin_fair(), tmp / "compare", trials=trials, samples=0,
-                      jobs=PAPER_COMPARE_JOBS,
-                      seed=seed, figures=True, families=list(PAPER_FAMILIES), on_progress=tick)
-    return doc, tmp / "compare"
-
-
 #: The module that writes ``armbench paper``'s folder: the report's writers, which load
 #: matplotlib (about 0.4 s), in a process forked at the start (:class:`._preload.Preloaded`);
 #: the fuzzy figures' values are computed here, where the kernels are loaded, so that it
 #: loads none (numba's start alone costs about as much as matplotlib).
 REPORT_WRITERS = "armbench.report.write"
+_REPORT: list[Preloaded] = []   # forked by main() before the command line is parsed
+
+
+def _report_process() -> Preloaded:
+    """The report's process: the one :func:`main` forked for ``paper``, or a new one."""
+    return _REPORT.pop() if _REPORT else Preloaded(REPORT_WRITERS)
 
 
 @app.command()
@@ -177,7 +131,7 @@ def paper(
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
     # the report's writers load (matplotlib) in a process of their own, while this one
     # starts numba and loads the kernels
-    with Preloaded(REPORT_WRITERS) as report:
+    with _report_process() as report:
         n_steps = progress_total(sc) + (1 if robustness_samples else 0)
         notes: list[str] = []
         with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
@@ -190,7 +144,9 @@ def paper(
                     prog.update(task, description=f"{msg}: done")
 
                 early: dict = {}
-                _warm_paper(sc, robustness_samples, compare_trials, prog, task, early)
+                kept: dict = {}         # the fuzzy figures' values, computed once loaded
+                _warm_paper(sc, robustness_samples, compare_trials, prog, task, early,
+                            loaded=_fuzzy_ahead(sc, report, kept) if figures else None)
                 st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                      on_step=tick, done=early)
                 fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
@@ -198,8 +154,11 @@ def paper(
                 prog.update(task, description="writing figures and report")
                 try:
                     fz = paper_fuzzy(st) if figures else None
+                    curves = None
+                    if fz is not None:
+                        curves = kept["curves"] if "curves" in kept else fuzzy_curves(fz)
                     report.call("write_paper_outputs", st, out_dir, figures=figures,
-                                compare=fair, fuzzy=fuzzy_curves(fz) if fz is not None else None)
+                                compare=fair, fuzzy=curves)
                 finally:
                     if fair is not None:       # the temporary folder _paper_compare made
                         import shutil
@@ -308,31 +267,37 @@ def main(argv: list[str] | None = None) -> None:
 
         say(__version__)
         sys.exit(0)
+    if args[:1] == ["paper"] and not {"--help", "-h"} & set(args):
+        _REPORT[:] = [Preloaded(REPORT_WRITERS)]    # its import beside the parsing (typer's)
     try:
-        rv = app(args=args, standalone_mode=False)
-        if isinstance(rv, int) and rv != 0:   # click reports an abort (Ctrl-C) this way
-            _line("interrupted" + _RESUMES.get(args[0] if args else "", ""))
-            sys.exit(130)
-    except typer.Exit as exc:
-        sys.exit(exc.exit_code)
-    except (typer.Abort, KeyboardInterrupt):
-        _line("aborted")
-        sys.exit(130)
-    except Exception as exc:
-        if isinstance(exc, _input_errors()):
-            _line(f"error: {exc}")
-            sys.exit(2)
-        if isinstance(exc, OSError) and exc.errno is not None:   # a disk full, a folder gone
-            where = f" {exc.filename}" if exc.filename else ""
-            _line(f"error: cannot write or read{where}: {exc.strerror}")
-            sys.exit(2)
-        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # usage errors
-            _line(f"error: {exc.format_message()}")
+        try:
+            rv = app(args=args, standalone_mode=False)
+            if isinstance(rv, int) and rv != 0:   # click reports an abort (Ctrl-C) this way
+                _line("interrupted" + _RESUMES.get(args[0] if args else "", ""))
+                sys.exit(130)
+        except typer.Exit as exc:
             sys.exit(exc.exit_code)
-        if os.environ.get("ARMBENCH_DEBUG"):
-            raise
-        _line(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)")
-        sys.exit(1)
+        except (typer.Abort, KeyboardInterrupt):
+            _line("aborted")
+            sys.exit(130)
+        except Exception as exc:
+            if isinstance(exc, _input_errors()):
+                _line(f"error: {exc}")
+                sys.exit(2)
+            if isinstance(exc, OSError) and exc.errno is not None:   # a disk full, a folder gone
+                where = f" {exc.filename}" if exc.filename else ""
+                _line(f"error: cannot write or read{where}: {exc.strerror}")
+                sys.exit(2)
+            if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # usage errors
+                _line(f"error: {exc.format_message()}")
+                sys.exit(exc.exit_code)
+            if os.environ.get("ARMBENCH_DEBUG"):
+                raise
+            _line(f"internal error: {type(exc).__name__}: {exc} (set ARMBENCH_DEBUG=1 for details)")
+            sys.exit(1)
+    finally:
+        while _REPORT:                  # not taken by the command (its input was bad)
+            _REPORT.pop().close(interrupt=True)
     sys.exit(0)
 
 

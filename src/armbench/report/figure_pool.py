@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .._system import cores, end_with_parent, forking
 
-__all__ = ["Job", "build_at", "draw", "raster_dpi", "save"]
+__all__ = ["Job", "build_at", "draw", "raster_dpi", "render", "save"]
 
 #: ``(build, saves)``: ``build()`` returns a matplotlib figure (made at its PNG's resolution:
 #: :func:`build_at`), which is saved to each
@@ -65,7 +65,9 @@ PNG_LEVEL = 3
 
 
 def _plain_png(path, kw: dict) -> bool:
-    fmt = kw.get("format") or Path(path).suffix.lstrip(".").lower()
+    fmt = kw.get("format")
+    if fmt is None and isinstance(path, (str, Path)):
+        fmt = Path(path).suffix.lstrip(".").lower()
     return fmt == "png" and set(kw) <= {"dpi", "format"}
 
 
@@ -127,6 +129,28 @@ def build_at(build: Callable[[], object], saves: Sequence[tuple[Path, dict]]):
     dpi = raster_dpi(saves)
     with mpl.rc_context({"figure.dpi": dpi} if dpi is not None else {}):
         return build()
+
+
+def render(job: Job) -> list[bytes]:
+    """The bytes of each file of ``job``, as :func:`draw` would write them (the figure
+    built at its PNG's resolution, drawn once per file), kept in memory: each format is
+    named by its path's suffix (or the ``format`` of its keyword arguments)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    build, saves = job
+    fig = build_at(build, saves)
+    out = []
+    try:
+        for path, kw in saves:
+            kw = {"format": Path(path).suffix.lstrip(".").lower(), **kw}
+            buf = io.BytesIO()
+            save(fig, [(buf, kw)])
+            out.append(buf.getvalue())
+    finally:
+        plt.close(fig)
+    return out
 
 
 def _one(i: int) -> int:

@@ -18,7 +18,7 @@ from ..studies.paper_features import SETTLE_BAND  # noqa: E402
 from .figure_pool import draw  # noqa: E402
 from .fuzzy_data import FuzzyCurves, mf_curves, set_axis, surface  # noqa: E402
 
-__all__ = ["FIGURES", "mark_clipped", "write_figures"]
+__all__ = ["FIGURES", "mark_clipped", "surfaces_job", "surfaces_key", "write_figures"]
 
 COLORS = {"fuzzy": "#d62728", "pid": "#1f77b4", "mpc": "#2ca02c"}
 STATE = [("q1", "rad"), ("q1dot", "rad/s"), ("q2", "rad"), ("q2dot", "rad/s")]
@@ -269,10 +269,41 @@ _ORDER = ["fig04_disturbance", "fig05_fuzzy_gains", *[f"fig{6 + i:02d}_x{i + 1}"
           "fig02_03_membership", "fig_transient"]
 
 
+def _saves(folder: Path, stem: str) -> tuple[tuple[Path, dict], ...]:
+    """Where a figure of :func:`write_figures` is written, and how."""
+    return (folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})
+
+
+def surfaces_job(fuzzy_ctrl, curves: FuzzyCurves | None, folder: Path = Path()):
+    """The control surfaces' figure (a :data:`.figure_pool.Job`; ``None`` where
+    ``fuzzy_ctrl`` has not two systems); it needs no run."""
+    if fuzzy_ctrl is None or len(fuzzy_ctrl.systems) != 2:
+        return None
+    return partial(_surfaces, fuzzy_ctrl, curves), _saves(folder, "fig_surfaces")
+
+
+def surfaces_key(fuzzy_ctrl, curves: FuzzyCurves | None) -> str | None:
+    """What the control surfaces' figure shows, as a digest: the same digest, the same
+    figure (``None``: the values are not at hand, so no digest)."""
+    if curves is None or fuzzy_ctrl is None or len(fuzzy_ctrl.systems) != 2:
+        return None
+    import hashlib
+
+    h = hashlib.sha256()
+    for fis in fuzzy_ctrl.systems[:2]:
+        h.update(repr((fis.name, [v.name for v in fis.inputs[:2]], fis.outputs[0].name)).encode())
+    for arrays in curves.surfaces:
+        for a in arrays:
+            h.update(repr((a.shape, a.dtype.str)).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
 def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
                   fuzzy_name: str | None = "fuzzy",
                   transient: dict[str, Result] | None = None,
-                  queue: list | None = None, curves: FuzzyCurves | None = None) -> list[Path]:
+                  queue: list | None = None, curves: FuzzyCurves | None = None,
+                  drawn: dict[str, list[bytes]] | None = None) -> list[Path]:
     """Write every figure as PNG and SVG into ``folder`` (on every core:
     :mod:`.figure_pool`); returns the PNG paths.
     ``fuzzy_name``: the run whose gains Fig. 5 shows (``None``: no Fig. 5);
@@ -280,12 +311,14 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
     ``queue``: a list to append the figures to instead of drawing them (for one
     :func:`.figure_pool.draw` of several sets); ``curves``: the fuzzy figures' values
     (:func:`.fuzzy_data.fuzzy_curves` of ``fuzzy_ctrl``; computed in the figures' workers
-    where ``None``)."""
+    where ``None``); ``drawn``: figures drawn already (:func:`.figure_pool.render` of
+    their job, by stem), written as they are."""
     folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs: dict[str, Callable[[], object]] = {}
-    if fuzzy_ctrl is not None and len(fuzzy_ctrl.systems) == 2:       # the slowest first
-        figs["fig_surfaces"] = partial(_surfaces, fuzzy_ctrl, curves)
+    surf = surfaces_job(fuzzy_ctrl, curves)
+    if surf is not None:                                                # the slowest first
+        figs["fig_surfaces"] = surf[0]
     fz = None if fuzzy_name is None else results.get(fuzzy_name)
     if fuzzy_ctrl is not None:
         figs["fig02_03_membership"] = partial(_membership, fuzzy_ctrl, fz, curves)
@@ -305,8 +338,14 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
         figs[f"fig{14 + j}_u{j + 1}"] = partial(
             _series, results, lambda r, j=j: r.u[:, j], FIGURES[f"fig{14 + j}_u{j + 1}"],
             f"u{j + 1} (N*m)")
-    jobs = [(build, ((folder / f"{stem}.png", {"dpi": 110}), (folder / f"{stem}.svg", {})))
-            for stem, build in figs.items()]
+    jobs = []
+    for stem, build in figs.items():
+        saves = _saves(folder, stem)
+        if drawn and stem in drawn and len(drawn[stem]) == len(saves):
+            for (path, _), data in zip(saves, drawn[stem], strict=True):
+                path.write_bytes(data)
+        else:
+            jobs.append((build, saves))
     if queue is None:
         draw(jobs)
     else:

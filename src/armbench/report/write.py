@@ -10,13 +10,14 @@ from ..studies.outputs import atomic_folder, result_record, write_json, write_ti
 from ..studies.paper import MAIN, PAPER_TABLE3, PaperStudy
 from .compare_figures import channel_names, write_comparison_figures
 from .document import build_blocks
-from .figure_pool import draw
-from .figures import write_figures
+from .figure_pool import draw, render
+from .figures import surfaces_job, surfaces_key, write_figures
 from .fuzzy_data import FuzzyCurves, paper_fuzzy
 from .render import fmt, md_table, render_html, render_markdown
 from .tables import table3_rows, table3_verdicts, table4_rows
 
-__all__ = ["PAPER_GAINS", "PAPER_SHOWS", "covered_by_paper", "metrics_document", "write_paper_outputs"]
+__all__ = ["PAPER_GAINS", "PAPER_SHOWS", "covered_by_paper", "draw_fuzzy_early", "metrics_document",
+           "write_paper_outputs"]
 
 
 #: The comparison's figures that the paper's show, the same runs overlaid, for an arm of
@@ -129,6 +130,30 @@ def _table4_md(st: PaperStudy) -> str:
     return "\n".join(out)
 
 
+#: Figures drawn before the study's runs ended (:func:`draw_fuzzy_early`), in memory:
+#: by stem, ``(digest of what it shows, the bytes of each file)``.
+_EARLY: dict[str, tuple[str, list[bytes]]] = {}
+
+
+def draw_fuzzy_early(fuzzy_ctrl, curves: FuzzyCurves) -> None:
+    """Draw the figures that need no run, only the fuzzy controller (its control surfaces),
+    and keep them for :func:`write_paper_outputs`, which writes them as they are if it is
+    handed the same controller's same values.  ``armbench paper`` calls it (in the
+    report's process) while this process would otherwise wait for the runs."""
+    _EARLY.clear()
+    job, key = surfaces_job(fuzzy_ctrl, curves), surfaces_key(fuzzy_ctrl, curves)
+    if job is not None and key is not None:
+        _EARLY["fig_surfaces"] = (key, render(job))
+
+
+def _early_for(fuzzy_ctrl, curves: FuzzyCurves | None) -> dict[str, list[bytes]]:
+    """What :func:`draw_fuzzy_early` drew of these values (then forgotten)."""
+    key = surfaces_key(fuzzy_ctrl, curves)
+    early = {stem: data for stem, (k, data) in _EARLY.items() if key is not None and k == key}
+    _EARLY.clear()
+    return early
+
+
 def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True,
                         compare: tuple[dict, Path] | None = None,
                         fuzzy: FuzzyCurves | None = None) -> Path:
@@ -155,12 +180,13 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             queue: list = []          # both sets in one pool of workers
             written = [p.stem for p in write_figures(st.main, stage / "figures", fz, fz_name,
                                                      transient=st.transient, queue=queue,
-                                                     curves=fuzzy)]
+                                                     curves=fuzzy, drawn=_early_for(fz, fuzzy))]
             covered, signals, note = covered_by_paper(st, written)
             compared = write_comparison_figures(stage, st.main, "figures/comparison", queue,
                                                 covered=covered, covered_signals=signals)
             draw(queue, meanwhile=series)            # the time series while the figures draw
         else:
+            _EARLY.clear()
             series()
         blocks = build_blocks(st, figures=written, comparison_figures=compared,
                               comparison_note=note)

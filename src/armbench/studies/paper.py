@@ -244,10 +244,13 @@ def run_order(jobs: list[tuple], sc: Scenario) -> list[tuple]:
     return sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"), j[2]))
 
 
-def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> list[tuple]:
+def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None,
+               build: bool = True) -> list[tuple]:
     """The study's independent jobs, ``(key, kind, controller name, options)`` each: the
     arguments of :func:`_job` but the scenario.  ``only``: the jobs of that controller
-    alone (its runs, and the MPC variants for the MPC; nothing else is built)."""
+    alone (its runs, and the MPC variants for the MPC; nothing else is built).
+    ``build=False``: the same jobs, but the MPC variants' options are left ``None`` (the
+    MPC, whose settings they copy, is not built), for counting them."""
     names = [c.name for c in sc.controllers if only is None or c.name == only]
     roles, _ = paper_roles(sc)
     t_short = short_time(sc) if variants else None
@@ -264,15 +267,18 @@ def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None) -> 
     if variants:
         mpc_name = roles.get("mpc")
         if mpc_name is not None and (only is None or only == mpc_name):
-            base = _ctrl(sc, mpc_name)
-            mpc_kw = dict(horizon=base.np_, control_horizon=base.nc, sample_time=base.sample_time,
-                          q=tuple(base.q), r=tuple(base.r))
+            mpc_kw = None
+            if build:
+                base = _ctrl(sc, mpc_name)
+                mpc_kw = dict(horizon=base.np_, control_horizon=base.nc,
+                              sample_time=base.sample_time, q=tuple(base.q), r=tuple(base.r))
             for vname, kw in (("mpc_paper_model", dict(model="paper")),
                               ("mpc_preview", dict(model="jacobian", disturbance="preview")),
                               ("mpc_ltv_rest", dict(model="ltv_rest")),
                               ("mpc_ltv_rest_preview", dict(model="ltv_rest",
                                                             disturbance="preview"))):
-                jobs.append((("variant", vname), "mpc_variant", vname, {"mpc": {**mpc_kw, **kw}}))
+                jobs.append((("variant", vname), "mpc_variant", vname,
+                             {"mpc": None if mpc_kw is None else {**mpc_kw, **kw}}))
         for n in names:
             jobs.append((("undisturbed", n), "undisturbed", n, {}))
             if _simulink_unmade(sc, n) is None:
@@ -304,7 +310,7 @@ def progress_total(sc: Scenario, variants: bool = True) -> int:
     """How many runs :func:`run_paper_study` reports done (its ``on_step`` calls, the
     Monte-Carlo aside): every job's labelled run, and the T = 10 s runs that come with
     the main ones."""
-    jobs = paper_jobs(sc, variants)
+    jobs = paper_jobs(sc, variants, build=False)
     return (sum(1 for key, *_ in jobs if _label(key) is not None)
             + sum(1 for *_, opts in jobs if opts.get("prefixes")))
 

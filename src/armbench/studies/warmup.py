@@ -87,7 +87,8 @@ def warm(items: list[Item], processes: int | None = None,
          on_progress: Callable[[int, int, str], None] | None = None,
          extra: Sequence[tuple[str, Callable[..., object], tuple]] = (),
          follow: Callable[[str], Sequence[tuple]] | None = None,
-         results: dict | None = None) -> dict[str, float]:
+         results: dict | None = None,
+         loaded: Callable[[str], None] | None = None) -> dict[str, float]:
     """Compile every item's kernels (see the module docstring); seconds per item in the
     workers (0 where the work ran here only).  ``extra``: ``(label, function, arguments)``
     of other work that compiles kernels the study will need, run in the workers after
@@ -98,7 +99,8 @@ def warm(items: list[Item], processes: int | None = None,
     only its kernels, ``(key, label, function, arguments)`` each, run in the same workers while
     the others compile (a worker loads the kernels from the disk cache); what each
     returns goes into ``results[key]``.  Only where the workers compile: where the items
-    are only loaded, nothing follows and ``results`` stays empty."""
+    are only loaded, nothing follows and ``results`` stays empty.  ``loaded(label)``: called
+    here once the item so labelled has its kernels loaded in this process."""
     say = on_progress or (lambda d, n, w: None)
     total = len(items)
     if not items:
@@ -142,6 +144,8 @@ def warm(items: list[Item], processes: int | None = None,
         say(k, total, f"loading {it[2]}")
         took.setdefault(it[2], 0.0)
         touch(it)
+        if loaded is not None:
+            loaded(it[2])
     if mark is not None:
         try:
             mark.parent.mkdir(parents=True, exist_ok=True)
