@@ -38,6 +38,8 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any, NoReturn
 
+from ._system import forking
+
 __all__ = ["Preloaded"]
 
 #: The signals held back while the process forks (where signals can be held).
@@ -170,7 +172,8 @@ class Preloaded:
         # held back over the fork: the process takes them once its own handlers are set
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD) if _HELD else None
         try:
-            proc.start()
+            with forking():             # its collections walk only what it makes
+                proc.start()
         except OSError:                 # no process to be had: imported here instead
             mine.close()
             return
