@@ -74,3 +74,52 @@ def _paper_compare(trials: int, seed: int, prog, task):
                       jobs=PAPER_COMPARE_JOBS,
                       seed=seed, figures=True, families=list(PAPER_FAMILIES), on_progress=tick)
     return doc, tmp / "compare"
+
+
+class FiguresAhead:
+    """``on_result`` for :func:`~armbench.studies.paper.run_paper_study`: once the runs the
+    figures show are done, they go to the report's process, which draws the figures (and
+    writes the time series, in memory) while the other runs run.  :meth:`token` then says
+    whether the study's runs are the very ones sent."""
+
+    def __init__(self, sc, report, kept: dict) -> None:
+        from .studies.paper import paper_jobs
+
+        self.sc, self.report, self.kept = sc, report, kept
+        self.jobs = paper_jobs(sc, build=False)
+        self.res: dict = {}
+        self.part = None
+        self.sent: str | None = None
+
+    def __call__(self, key, result) -> None:
+        from .studies.paper import figure_runs
+
+        if self.part is not None:
+            return
+        self.res[key] = result
+        part = figure_runs(self.sc, self.jobs, self.res)
+        if part is None:
+            return
+        self.part, self.res = part, {}
+        curves = self.kept.get("curves")
+        if curves is None:
+            from .report.fuzzy_data import fuzzy_curves, paper_fuzzy
+
+            fz = paper_fuzzy(part)
+            curves = self.kept["curves"] = fuzzy_curves(fz) if fz is not None else None
+        import uuid
+
+        token = uuid.uuid4().hex
+        if self.report.ahead("draw_figures_early", part, curves, token):
+            self.sent = token
+
+    def token(self, st) -> str | None:
+        """The token the figures were drawn under, where ``st``'s main runs and transients
+        are the very ones sent (``None``: none sent, or other runs)."""
+        part = self.part
+        if self.sent is None or part is None:
+            return None
+        for mine, theirs in ((st.main, part.main), (st.transient, part.transient)):
+            if list(mine) != list(theirs) or any(mine[k] is not theirs[k] for k in mine):
+                return None
+        return self.sent

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .._system import cores, end_with_parent, forking
 
-__all__ = ["Job", "build_at", "draw", "raster_dpi", "render", "save"]
+__all__ = ["Job", "build_at", "draw", "raster_dpi", "render", "render_all", "save"]
 
 #: ``(build, saves)``: ``build()`` returns a matplotlib figure (made at its PNG's resolution:
 #: :func:`build_at`), which is saved to each
@@ -165,11 +165,35 @@ def _one(i: int) -> int:
     return i
 
 
+def _bytes(i: int) -> tuple[int, list[bytes]]:
+    return i, render(_JOBS[i])
+
+
 def draw(jobs: Sequence[Job], workers: int | None = None,
          meanwhile: Callable[[], None] | None = None) -> None:
     """Build and save every job's figure (see the module docstring); ``workers``: at most
     this many processes (default: the cores).  ``meanwhile()`` runs here while the
-    workers draw (or first, where there are none)."""
+    workers draw (or first, where there are none).  The files' folders are made."""
+    for _, saves in jobs:
+        for path, _ in saves:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+    _each(_one, jobs, workers, meanwhile)
+
+
+def render_all(jobs: Sequence[Job], workers: int | None = None,
+               meanwhile: Callable[[], None] | None = None) -> list[list[bytes]]:
+    """:func:`render` of every job, as :func:`draw` draws them (on every core); nothing is
+    written: each job's files, as bytes, in the order of ``jobs``."""
+    out: list[list[bytes]] = [[] for _ in jobs]
+    for i, data in _each(_bytes, jobs, workers, meanwhile):
+        out[i] = data
+    return out
+
+
+def _each(fn: Callable[[int], object], jobs: Sequence[Job], workers: int | None,
+          meanwhile: Callable[[], None] | None) -> list:
+    """``fn(i)`` for every job ``i`` (the jobs in :data:`_JOBS`), in forked workers where
+    there are several cores and jobs; their answers, as they come."""
     import multiprocessing as mp
 
     global _JOBS
@@ -179,19 +203,17 @@ def draw(jobs: Sequence[Job], workers: int | None = None,
         if n <= 1 or "fork" not in mp.get_all_start_methods():
             if meanwhile is not None:
                 meanwhile()
-            for i in range(len(_JOBS)):
-                _one(i)
-            return
+            return [fn(i) for i in range(len(_JOBS))]
         with forking():
             pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
         done = False
         try:
-            drawn = pool.imap_unordered(_one, range(len(_JOBS)))
+            answers = pool.imap_unordered(fn, range(len(_JOBS)))
             if meanwhile is not None:
                 meanwhile()
-            for _ in drawn:
-                pass
+            got = list(answers)
             done = True
+            return got
         finally:
             if done:
                 pool.close()             # the workers finish and exit by themselves
