@@ -9,6 +9,7 @@ draws them here, in order.  The files are the same either way.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -181,19 +182,33 @@ def draw(jobs: Sequence[Job], workers: int | None = None,
 
 
 def render_all(jobs: Sequence[Job], workers: int | None = None,
-               meanwhile: Callable[[], None] | None = None) -> list[list[bytes]]:
+               meanwhile: Callable[[], None] | None = None,
+               low_priority: bool = False) -> list[list[bytes]]:
     """:func:`render` of every job, as :func:`draw` draws them (on every core); nothing is
-    written: each job's files, as bytes, in the order of ``jobs``."""
+    written: each job's files, as bytes, in the order of ``jobs``.  ``low_priority``: the
+    workers at the lowest priority (``nice`` 19), drawing on what other work leaves of
+    the cores (here, where there are no workers, at this process's own)."""
     out: list[list[bytes]] = [[] for _ in jobs]
-    for i, data in _each(_bytes, jobs, workers, meanwhile):
+    start = _low_priority_worker if low_priority else _worker_signals
+    for i, data in _each(_bytes, jobs, workers, meanwhile, start):
         out[i] = data
     return out
 
 
+def _low_priority_worker() -> None:
+    _worker_signals()
+    try:
+        os.nice(19)
+    except (AttributeError, OSError):     # no nice here: the default priority
+        pass
+
+
 def _each(fn: Callable[[int], object], jobs: Sequence[Job], workers: int | None,
-          meanwhile: Callable[[], None] | None) -> list:
-    """``fn(i)`` for every job ``i`` (the jobs in :data:`_JOBS`), in forked workers where
-    there are several cores and jobs; their answers, as they come."""
+          meanwhile: Callable[[], None] | None, start: Callable[[], None] = _worker_signals
+          ) -> list:
+    """``fn(i)`` for every job ``i`` (the jobs in :data:`_JOBS`), in forked workers (each
+    started by ``start()``) where there are several cores and jobs; their answers, as
+    they come."""
     import multiprocessing as mp
 
     global _JOBS
@@ -205,7 +220,7 @@ def _each(fn: Callable[[int], object], jobs: Sequence[Job], workers: int | None,
                 meanwhile()
             return [fn(i) for i in range(len(_JOBS))]
         with forking():
-            pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
+            pool = mp.get_context("fork").Pool(n, initializer=start)
         done = False
         try:
             answers = pool.imap_unordered(fn, range(len(_JOBS)))

@@ -7,7 +7,8 @@ the control surfaces once the fuzzy controller's kernels are loaded
 (:func:`draw_fuzzy_early`: they need no run), then every other figure and the time series
 once the runs the figures show are done (:func:`draw_figures_early`: the main runs and
 the transients; the runs without the disturbance, the variants and the paper's numerics
-run on meanwhile).  What is drawn ahead is kept in memory, not written: the study's
+run on meanwhile, and keep the cores: the figures' workers run at the lowest priority).
+What is drawn ahead is kept in memory, not written: the study's
 folder is written whole, at the end, by :func:`.write.write_paper_outputs`, which takes
 it (:func:`take_early`) only for the same values.
 """
@@ -116,7 +117,9 @@ def early_surfaces(fuzzy_ctrl, curves: FuzzyCurves | None) -> dict[str, list[byt
 def draw_figures_early(part, curves: FuzzyCurves | None, token: str) -> None:
     """Draw every figure of the study ``part`` (its main runs and transients: what the
     figures show) and write its time series, on every core, into memory, kept under
-    ``token`` for :func:`take_early`."""
+    ``token`` for :func:`take_early`.  The figures' workers run at the lowest priority:
+    the study's other runs (and the commands after them) keep the cores, and the figures
+    take what they leave, then the whole of them once they are done."""
     _FIGURES.clear()
     surfaces = early_surfaces(paper_fuzzy(part), curves)
     queue, written, compared, note = figure_queue(part, Path(), curves, drawn={})
@@ -136,7 +139,8 @@ def draw_figures_early(part, curves: FuzzyCurves | None, token: str) -> None:
             write_timeseries(buf, r)
             files[f"timeseries_{n}.csv"] = buf.getvalue().encode("utf-8")
 
-    for (_, saves), data in zip(todo, render_all(todo, meanwhile=series), strict=True):
+    drawn = render_all(todo, meanwhile=series, low_priority=True)   # the runs first
+    for (_, saves), data in zip(todo, drawn, strict=True):
         files.update({str(path): b for (path, _), b in zip(saves, data, strict=True)})
     _FIGURES[token] = (files, written, compared, note)
 
