@@ -406,3 +406,21 @@ def test_closed_with_a_call_ahead_it_ends_and_on_an_error_at_once():
     t = time.monotonic()
     p.close(interrupt=True)
     assert proc.exitcode != 0 and time.monotonic() - t < 20
+
+
+def test_where_the_caller_ignores_ctrl_c_so_does_it_during_a_call():
+    """A background job ignores SIGINT: a SIGINT sent to its whole group does not cut the
+    report's process's call short (the caller goes on, so must it)."""
+    import signal
+    import time
+
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with Preloaded("time") as p:
+            assert p.call("sleep", 0) is None
+            assert p.ahead("sleep", 1.0)
+            time.sleep(0.3)
+            os.kill(p._proc.pid, signal.SIGINT)
+            assert p.call("sleep", 0) is None        # still there, the call not cut short
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -13,7 +13,8 @@ processes cannot fork, the module is imported here, at the first call, and nothi
 ahead.
 
 Signals (held back over the fork, so that none reaches the process before its own
-handlers are set): it ignores Ctrl-C (SIGINT) except during a call; during a call the
+handlers are set): it ignores Ctrl-C (SIGINT) except during a call (and then too where
+its caller ignores it, as a background job does); during a call the
 first SIGINT or SIGTERM interrupts it (``KeyboardInterrupt``: what it was writing is
 cleaned up, as armbench's commands do) and any further one is ignored, so that the
 clean-up itself is not cut short.  Idle, SIGTERM ends it.  On Linux the kernel sends it
@@ -77,8 +78,10 @@ def _passable(answer: tuple) -> tuple:
         return ("raised", RuntimeError(f"{kind}: {text} (it could not be passed back: {exc})"))
 
 
-def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: bool) -> None:
-    """The forked process: import, warm, then answer calls until told to stop."""
+def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: bool,
+           int_ignored: bool = False) -> None:
+    """The forked process: import, warm, then answer calls until told to stop.
+    ``int_ignored``: the caller ignores SIGINT (a background job's), and so does this."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if _HELD:
@@ -108,7 +111,7 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: 
             return
         name = "call"
         try:
-            signal.signal(signal.SIGINT, _interrupt_once)
+            signal.signal(signal.SIGINT, signal.SIG_IGN if int_ignored else _interrupt_once)
             signal.signal(signal.SIGTERM, _interrupt_once)
             try:
                 name, args, kw = pickle.loads(data)
@@ -167,7 +170,8 @@ class Preloaded:
         mine, theirs = ctx.Pipe()
         # not a daemon: it forks workers of its own (the figures')
         main = threading.current_thread() is threading.main_thread()
-        proc = ctx.Process(target=_serve, args=(theirs, mine, module, warm, main),
+        ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        proc = ctx.Process(target=_serve, args=(theirs, mine, module, warm, main, ignored),
                            name="armbench-report")
         # held back over the fork: the process takes them once its own handlers are set
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD) if _HELD else None
