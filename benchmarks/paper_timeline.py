@@ -37,7 +37,7 @@ def main() -> None:
     paper._job = _timed                     # forked workers inherit it
     jobs = paper.run_order(paper.paper_jobs(sc), sc)
     _T0[0] = time.time()
-    res = paper._run_jobs(jobs, sc, a.workers, lambda k, r: None)
+    res = paper._run_jobs(jobs, sc, a.workers, lambda k: None)
     end = time.time() - _T0[0]
     print(f"{'worker':>8s} {'start':>6s} {'end':>6s} {'s':>6s}  run")
     busy = 0.0

@@ -2,7 +2,6 @@
 drawn here, errors raised here, and no worker left behind."""
 
 import multiprocessing as mp
-import os
 
 import matplotlib
 
@@ -278,28 +277,3 @@ def test_render_keeps_in_memory_the_files_draw_writes(tmp_path):
     draw([job], workers=1)
     assert png == (tmp_path / "f0.png").read_bytes()
     assert svg.startswith(b"<?xml") and b"<svg" in svg
-
-
-def _noting_priority(folder, k):
-    def build():
-        (folder / f"nice{k}").write_text(f"{os.getpid()} {os.nice(0)}")
-        return _fig(k)()
-    return build
-
-
-@pytest.mark.skipif("fork" not in mp.get_all_start_methods() or not hasattr(os, "nice"),
-                    reason="needs fork and nice")
-def test_render_all_at_low_priority_draws_in_workers_at_nice_19(tmp_path):
-    """``render_all(low_priority=True)``: the figures of ``draw``, drawn by workers at the
-    lowest priority; this process keeps its own."""
-    from armbench.report.figure_pool import render_all
-
-    mine = os.nice(0)
-    jobs = [(_noting_priority(tmp_path, k), ((tmp_path / f"f{k}.png", {"dpi": 60}),))
-            for k in range(3)]
-    got = render_all(jobs, workers=2, low_priority=True)
-    assert os.nice(0) == mine
-    seen = [(tmp_path / f"nice{k}").read_text().split() for k in range(3)]
-    assert all(int(pid) != os.getpid() and int(nice) == 19 for pid, nice in seen)
-    draw([(_fig(k), ((tmp_path / f"d{k}.png", {"dpi": 60}),)) for k in range(3)], workers=1)
-    assert [g[0] for g in got] == [(tmp_path / f"d{k}.png").read_bytes() for k in range(3)]

@@ -24,20 +24,14 @@ def _makespan(costs: list[float], workers: int) -> float:
     return max(free)
 
 
-def test_the_forensics_go_first_then_the_dearest_then_what_the_figures_show():
-    """The forensics, the dearest run, then the runs the figures show (so that they are
-    drawn while the others run), then the others; within each group the dearest first."""
+def test_the_forensics_go_first_then_the_dearest():
     sc = builtin_scenario("paper")
     order = paper.run_order(paper.paper_jobs(sc), sc)
     assert order[0][1] == "forensics"              # it compiles a kernel of its own
     assert (order[1][1], order[1][2]) == ("undisturbed", "fuzzy")
-    shown = [j for j in order[2:] if j[1] in paper.FIGURE_KINDS]
-    assert order[2:2 + len(shown)] == shown
-    assert {j[1] for j in shown} == {"main", "transient"} and len(shown) == 6
-    for group in (shown, order[2 + len(shown):]):
-        costs = [_cost(j, sc) for j in group]
-        assert costs == sorted(costs, reverse=True)
-    assert sorted(map(repr, order)) == sorted(map(repr, paper.paper_jobs(sc)))
+    costs = [_cost(j, sc) for j in order[1:]]
+    assert costs == sorted(costs, reverse=True)
+    assert len(order) == len(paper.paper_jobs(sc))
 
 
 def test_two_workers_end_together_on_the_estimated_costs():

@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from ._cli_common import SCENARIO_HELP, _inputs, _print_notes, _scenario
-from ._cli_paper import FiguresAhead, _fuzzy_ahead, _paper_compare, _warm_paper
+from ._cli_paper import _fuzzy_ahead, _paper_compare, _warm_paper
 from ._console import UserError, out, progress, say
 from ._preload import Preloaded
 
@@ -147,9 +147,8 @@ def paper(
                 kept: dict = {}         # the fuzzy figures' values, computed once loaded
                 _warm_paper(sc, robustness_samples, compare_trials, prog, task, early,
                             loaded=_fuzzy_ahead(sc, report, kept) if figures else None)
-                ahead = FiguresAhead(sc, report, kept) if figures else None
                 st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
-                                     on_step=tick, done=early, on_result=ahead)
+                                     on_step=tick, done=early)
                 fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
                         else None)
                 prog.update(task, description="writing figures and report")
@@ -159,8 +158,7 @@ def paper(
                     if fz is not None:
                         curves = kept["curves"] if "curves" in kept else fuzzy_curves(fz)
                     report.call("write_paper_outputs", st, out_dir, figures=figures,
-                                compare=fair, fuzzy=curves,
-                                early=ahead.token(st) if ahead is not None else None)
+                                compare=fair, fuzzy=curves)
                 finally:
                     if fair is not None:       # the temporary folder _paper_compare made
                         import shutil

@@ -163,7 +163,8 @@ def write_comparison_figures(folder: Path, results: dict[str, Result],
     jobs: list = []
     if not results:
         return out
-    folder = Path(folder)            # made where the figures are drawn (figure_pool.draw)
+    folder = Path(folder)
+    (folder / subdir).mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     states, inputs = channel_names(first)
     colors = _colors(results)

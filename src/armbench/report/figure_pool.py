@@ -9,13 +9,12 @@ draws them here, in order.  The files are the same either way.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .._system import cores, end_with_parent, forking
 
-__all__ = ["Job", "build_at", "draw", "raster_dpi", "render", "render_all", "save"]
+__all__ = ["Job", "build_at", "draw", "raster_dpi", "render", "save"]
 
 #: ``(build, saves)``: ``build()`` returns a matplotlib figure (made at its PNG's resolution:
 #: :func:`build_at`), which is saved to each
@@ -166,49 +165,11 @@ def _one(i: int) -> int:
     return i
 
 
-def _bytes(i: int) -> tuple[int, list[bytes]]:
-    return i, render(_JOBS[i])
-
-
 def draw(jobs: Sequence[Job], workers: int | None = None,
          meanwhile: Callable[[], None] | None = None) -> None:
     """Build and save every job's figure (see the module docstring); ``workers``: at most
     this many processes (default: the cores).  ``meanwhile()`` runs here while the
-    workers draw (or first, where there are none).  The files' folders are made."""
-    for _, saves in jobs:
-        for path, _ in saves:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-    _each(_one, jobs, workers, meanwhile)
-
-
-def render_all(jobs: Sequence[Job], workers: int | None = None,
-               meanwhile: Callable[[], None] | None = None,
-               low_priority: bool = False) -> list[list[bytes]]:
-    """:func:`render` of every job, as :func:`draw` draws them (on every core); nothing is
-    written: each job's files, as bytes, in the order of ``jobs``.  ``low_priority``: the
-    workers at the lowest priority (``nice`` 19), drawing on what other work leaves of
-    the cores (here, where there are no workers, at this process's own)."""
-    out: list[list[bytes]] = [[] for _ in jobs]
-    start = _low_priority_worker if low_priority else _worker_signals
-    for i, data in _each(_bytes, jobs, workers, meanwhile, start):
-        out[i] = data
-    return out
-
-
-def _low_priority_worker() -> None:
-    _worker_signals()
-    try:
-        os.nice(19)
-    except (AttributeError, OSError):     # no nice here: the default priority
-        pass
-
-
-def _each(fn: Callable[[int], object], jobs: Sequence[Job], workers: int | None,
-          meanwhile: Callable[[], None] | None, start: Callable[[], None] = _worker_signals
-          ) -> list:
-    """``fn(i)`` for every job ``i`` (the jobs in :data:`_JOBS`), in forked workers (each
-    started by ``start()``) where there are several cores and jobs; their answers, as
-    they come."""
+    workers draw (or first, where there are none)."""
     import multiprocessing as mp
 
     global _JOBS
@@ -218,17 +179,19 @@ def _each(fn: Callable[[int], object], jobs: Sequence[Job], workers: int | None,
         if n <= 1 or "fork" not in mp.get_all_start_methods():
             if meanwhile is not None:
                 meanwhile()
-            return [fn(i) for i in range(len(_JOBS))]
+            for i in range(len(_JOBS)):
+                _one(i)
+            return
         with forking():
-            pool = mp.get_context("fork").Pool(n, initializer=start)
+            pool = mp.get_context("fork").Pool(n, initializer=_worker_signals)
         done = False
         try:
-            answers = pool.imap_unordered(fn, range(len(_JOBS)))
+            drawn = pool.imap_unordered(_one, range(len(_JOBS)))
             if meanwhile is not None:
                 meanwhile()
-            got = list(answers)
+            for _ in drawn:
+                pass
             done = True
-            return got
         finally:
             if done:
                 pool.close()             # the workers finish and exit by themselves

@@ -313,6 +313,7 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
     (:func:`.fuzzy_data.fuzzy_curves` of ``fuzzy_ctrl``; computed in the figures' workers
     where ``None``); ``drawn``: figures drawn already (:func:`.figure_pool.render` of
     their job, by stem), written as they are."""
+    folder.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
     figs: dict[str, Callable[[], object]] = {}
     surf = surfaces_job(fuzzy_ctrl, curves)
@@ -342,7 +343,6 @@ def write_figures(results: dict[str, Result], folder: Path, fuzzy_ctrl=None,
         saves = _saves(folder, stem)
         if drawn and stem in drawn and len(drawn[stem]) == len(saves):
             for (path, _), data in zip(saves, drawn[stem], strict=True):
-                path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(data)
         else:
             jobs.append((build, saves))

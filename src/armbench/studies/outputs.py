@@ -37,9 +37,8 @@ def write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(clean_json(data), indent=2, allow_nan=False) + "\n")
 
 
-def write_timeseries(path, r: Result) -> None:
-    """One CSV (into ``path``, or a text stream): t, states, references, errors, torques,
-    disturbances, controller signals."""
+def write_timeseries(path: Path, r: Result) -> None:
+    """One CSV: t, states, references, errors, torques, disturbances, controller signals."""
     cols = {"t": r.t}
     for i, n in enumerate(r.state_names):
         cols[n] = r.x[:, i]
@@ -61,23 +60,15 @@ def write_timeseries(path, r: Result) -> None:
 CSV_CHUNK = 4096
 
 
-def write_csv(path, header: list[str], data: np.ndarray, fmt: str = "%.10g") -> None:
-    """``data (N, len(header))`` as CSV into ``path`` (or a text stream), every value as
-    ``fmt``: the file ``np.savetxt``
+def write_csv(path: Path, header: list[str], data: np.ndarray, fmt: str = "%.10g") -> None:
+    """``data (N, len(header))`` as CSV, every value as ``fmt``: the file ``np.savetxt``
     writes with ``delimiter=","``, ``comments=""``, byte for byte, in a third less time
     (``CSV_CHUNK`` rows go through one ``%`` with Python floats, not row by row with
     numpy scalars)."""
     data = np.asarray(data, dtype=float).reshape(len(data), len(header))
     row = ",".join([fmt] * len(header)) + "\n"
-    if hasattr(path, "write"):          # a text stream (``io.StringIO``)
-        _csv_rows(path, header, data, row)
-        return
     with open(path, "w", encoding="utf-8", newline="") as f:
-        _csv_rows(f, header, data, row)
-
-
-def _csv_rows(f, header: list[str], data: np.ndarray, row: str) -> None:
-    f.write(",".join(header) + "\n")
-    for a in range(0, data.shape[0], CSV_CHUNK):
-        block = data[a:a + CSV_CHUNK]
-        f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
+        f.write(",".join(header) + "\n")
+        for a in range(0, data.shape[0], CSV_CHUNK):
+            block = data[a:a + CSV_CHUNK]
+            f.write((row * block.shape[0]) % tuple(block.ravel().tolist()))

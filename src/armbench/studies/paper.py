@@ -22,22 +22,18 @@ from ..results import Result
 from ..signals import zero
 from ..simulate import simulate
 from .paper_features import TRANSIENT_X0, features
-from .paper_plan import (  # noqa: F401  (MAIN, paper_roles, the order: this module's names too)
-    FIGURE_KINDS,
+from .paper_plan import (  # noqa: F401  (MAIN, paper_roles: this module's names too)
     MAIN,
     SHORT_T,
     SIMULINK_STEP,
-    _cost_rank,
     _simulink_unmade,
     paper_roles,
-    run_order,
     short_time,
     transient_time,
 )
 from .scenario import Scenario, builtin_scenario
 
-__all__ = ["FIGURE_KINDS", "PAPER_TABLE3", "PaperStudy", "figure_runs", "paper_roles",
-           "run_paper_study"]
+__all__ = ["PAPER_TABLE3", "PaperStudy", "paper_roles", "run_paper_study"]
 
 #: Table III of the paper (IAE e1..e4, ITAE e1..e4), shown as a reference only.
 PAPER_TABLE3 = {
@@ -184,16 +180,16 @@ def _job(scenario: dict, kind: str, name: str, opts: dict):
 
 
 def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
-    """Run ``(key, kind, name, opts)`` jobs; results by key, in a pool when workers > 1;
-    ``tick(key, result)`` as each is done.  ``started()`` is called once the pool's
-    processes are started (forked), or before the first job where there is no pool."""
+    """Run ``(key, kind, name, opts)`` jobs; results by key, in a pool when workers > 1.
+    ``started()`` is called once the pool's processes are started (forked), or before
+    the first job where there is no pool."""
     out = {}
     if workers <= 1 or len(jobs) <= 1:
         if started is not None:
             started()
         for key, kind, name, opts in jobs:
+            tick(key)
             out[key] = _job(sc.to_dict(), kind, name, opts)
-            tick(key, out[key])
         return out
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -208,20 +204,44 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
             started()
         for f in as_completed(futs):
             out[futs[f]] = f.result()
-            tick(futs[f], out[futs[f]])
+            tick(futs[f])
     return out
 
 
-def figure_runs(sc: Scenario, jobs: list[tuple], res: dict) -> PaperStudy | None:
-    """The study of the runs its figures show (:data:`FIGURE_KINDS`; ``jobs`` as
-    :func:`paper_jobs` lists them), in the order :func:`run_paper_study` puts them, once
-    ``res`` (results by job key) has them all; ``None`` before."""
-    keys = [key for key, kind, *_ in jobs if kind in FIGURE_KINDS]
-    if not all(k in res for k in keys):
-        return None
-    return PaperStudy(sc, {c.name: res[c.name] for c in sc.controllers},
-                      transient={key[1]: res[key] for key, kind, *_ in jobs
-                                 if kind == "transient"})
+#: Rough warm cost in seconds of each run of the built-in study on this project's 2-core
+#: machine (``python benchmarks/paper_timeline.py``), by (kind, controller type): only the
+#: order of the pool's queue, which changes no result.  Fuzzy runs pay the exact inference,
+#: runs without the disturbance halve to the finest step (Coulomb friction at velocity
+#: reversals, docs/numerics.md), the sampled MPCs solve a QP at every sample.
+_COST = {("undisturbed", "fuzzy"): 3.4, ("main", "fuzzy"): 0.9, ("undisturbed", None): 0.55,
+         ("transient", "fuzzy"): 0.53, ("main", "mpc"): 0.52, ("mpc_variant", "mpc"): 0.5,
+         ("undisturbed", "mpc"): 0.14, ("transient", None): 0.05, ("main", None): 0.03,
+         ("simulink", None): 0.01}
+#: MPC variants that cost less than the others: relinearised at rest without preview
+#: (fewer QP iterations), and the paper's model, which diverges within a second.
+_VARIANT_COST = {"mpc_ltv_rest": 0.27, "mpc_paper_model": 0.01}
+_MPC_TYPES = ("mpc", "ltv_mpc", "offset_free_mpc")
+
+
+def _cost_rank(kind: str, ctype: str, name: str = "") -> tuple[int, float]:
+    """Sort key of a run by its expected cost, largest first (:data:`_COST`), so that the
+    last runs of the pool are short ones and no worker ends alone with a long one.  The
+    forensics go first: on a first run they compile a kernel of their own (about 3 s)."""
+    if kind == "forensics":
+        return 0, 0.0
+    group = "mpc" if ctype in _MPC_TYPES else ctype if ctype == "fuzzy" else None
+    if kind == "mpc_variant":
+        cost = _VARIANT_COST.get(name, _COST[kind, "mpc"])
+    else:
+        cost = _COST.get((kind, group), _COST.get((kind, None), 0.1))
+    return 1, -cost
+
+
+def run_order(jobs: list[tuple], sc: Scenario) -> list[tuple]:
+    """``jobs`` (:func:`paper_jobs`) in the order the pool starts them: by
+    :func:`_cost_rank`, the dearest first (the order changes no result)."""
+    kinds = {c.name: c.type for c in sc.controllers}
+    return sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"), j[2]))
 
 
 def paper_jobs(sc: Scenario, variants: bool = True, only: str | None = None,
@@ -299,13 +319,11 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
                     seed: int = 0, variants: bool = True, workers: int | None = None,
                     on_step: Callable[[str], None] | None = None,
                     done: dict | None = None,
-                    on_started: Callable[[], None] | None = None,
-                    on_result: Callable[[object, object], None] | None = None) -> PaperStudy:
+                    on_started: Callable[[], None] | None = None) -> PaperStudy:
     """Run the whole study (see the module docstring); ``on_step`` reports progress.
     ``done``: results of jobs of :func:`paper_jobs` already run (by key), not run again.
     ``on_started()``: called once the runs' worker processes are started, while they run
-    (this process only waits for them then).  ``on_result(key, result)``: each job's
-    result as it is done (``done``'s first), here.
+    (this process only waits for them then).
 
     Independent runs go to ``workers`` processes (default: the machine's cores, at most 4);
     the ``robustness_samples`` paired Monte-Carlo samples (0: none) to as many threads.
@@ -325,17 +343,15 @@ def run_paper_study(sc: Scenario | None = None, *, robustness_samples: int = ROB
 
     with_short = {key for key, _, _, opts in jobs if opts.get("prefixes")}
 
-    def finished(key, result) -> None:
+    def finished(key) -> None:
         if label(key) is not None:
             tick(label(key))
         if key in with_short:               # its T = 10 s run came with it
             tick(f"{key} (short)")
-        if on_result is not None:
-            on_result(key, result)
 
     # every run in one pool, the longest first (the order changes no result)
-    for key, result in done.items():
-        finished(key, result)
+    for key in done:
+        finished(key)
     todo = [j for j in jobs if j[0] not in done]
     res = _run_jobs(run_order(todo, sc), sc, workers, finished, on_started)
     res.update(done)

@@ -6,8 +6,7 @@ from __future__ import annotations
 from .paper_features import TRANSIENT_T, TRANSIENT_X0
 from .scenario import Scenario
 
-__all__ = ["FIGURE_KINDS", "MAIN", "SHORT_T", "SIMULINK_STEP", "paper_roles", "run_order", "short_time",
-           "transient_time"]
+__all__ = ["MAIN", "SHORT_T", "SIMULINK_STEP", "paper_roles", "short_time", "transient_time"]
 
 #: The paper's controllers; each is a role a scenario's controller of that type plays.
 MAIN = ("fuzzy", "pid", "mpc")
@@ -102,51 +101,3 @@ def paper_roles(sc: Scenario) -> tuple[dict[str, str], list[dict]]:
             left.append({"part": f"{c.name} at the paper's numerics (ode4 at "
                                  f"{SIMULINK_STEP:g} s)", "reason": why_not})
     return roles, left
-
-
-#: Rough warm cost in seconds of each run of the built-in study on this project's 2-core
-#: machine (``python benchmarks/paper_timeline.py``), by (kind, controller type): only the
-#: order of the pool's queue, which changes no result.  Fuzzy runs pay the exact inference,
-#: runs without the disturbance halve to the finest step (Coulomb friction at velocity
-#: reversals, docs/numerics.md), the sampled MPCs solve a QP at every sample.
-_COST = {("undisturbed", "fuzzy"): 3.4, ("main", "fuzzy"): 0.9, ("undisturbed", None): 0.55,
-         ("transient", "fuzzy"): 0.53, ("main", "mpc"): 0.52, ("mpc_variant", "mpc"): 0.5,
-         ("undisturbed", "mpc"): 0.14, ("transient", None): 0.05, ("main", None): 0.03,
-         ("simulink", None): 0.01}
-#: MPC variants that cost less than the others: relinearised at rest without preview
-#: (fewer QP iterations), and the paper's model, which diverges within a second.
-_VARIANT_COST = {"mpc_ltv_rest": 0.27, "mpc_paper_model": 0.01}
-_MPC_TYPES = ("mpc", "ltv_mpc", "offset_free_mpc")
-
-
-def _cost_rank(kind: str, ctype: str, name: str = "") -> tuple[int, float]:
-    """Sort key of a run by its expected cost, largest first (:data:`_COST`), so that the
-    last runs of the pool are short ones and no worker ends alone with a long one.  The
-    forensics go first: on a first run they compile a kernel of their own (about 3 s)."""
-    if kind == "forensics":
-        return 0, 0.0
-    group = "mpc" if ctype in _MPC_TYPES else ctype if ctype == "fuzzy" else None
-    if kind == "mpc_variant":
-        cost = _VARIANT_COST.get(name, _COST[kind, "mpc"])
-    else:
-        cost = _COST.get((kind, group), _COST.get((kind, None), 0.1))
-    return 1, -cost
-
-
-def run_order(jobs: list[tuple], sc: Scenario) -> list[tuple]:
-    """``jobs`` (:func:`paper_jobs`) in the order the pool starts them (the order changes
-    no result): by :func:`_cost_rank`, the forensics and then the dearest run first; then
-    the runs the figures show (:data:`FIGURE_KINDS`), so that the figures are drawn while
-    the other runs run; then the others, each group the dearest first."""
-    kinds = {c.name: c.type for c in sc.controllers}
-    ranked = sorted(jobs, key=lambda j: _cost_rank(j[1], kinds.get(j[2], "mpc"), j[2]))
-    lead = [j for j in ranked if j[1] == "forensics"]
-    rest = [j for j in ranked if j[1] != "forensics"]
-    lead += rest[:1]
-    rest = rest[1:]
-    return (lead + [j for j in rest if j[1] in FIGURE_KINDS]
-            + [j for j in rest if j[1] not in FIGURE_KINDS])
-
-
-#: The kinds of run the study's figures show (the others only its tables and report).
-FIGURE_KINDS = ("main", "transient")
