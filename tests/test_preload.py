@@ -424,3 +424,39 @@ def test_where_the_caller_ignores_ctrl_c_so_does_it_during_a_call():
             assert p.call("sleep", 0) is None        # still there, the call not cut short
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_a_busy_call_is_interrupted_where_the_caller_ignores_ctrl_c():
+    """Unwinding (here: a SIGTERM of a background job), the caller interrupts a busy call
+    with SIGTERM, which a call takes whatever SIGINT does: it ends by itself at once
+    instead of finishing what it was writing after the caller has let go of its lock."""
+    import signal
+    import time
+
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        p = Preloaded("time")
+        assert p.call("sleep", 0) is None
+        p._conn.send_bytes(__import__("pickle").dumps(("sleep", (600,), {})))
+        p._busy = True
+        proc = p._proc
+        t = time.monotonic()
+        p.close(interrupt=True)
+        assert proc.exitcode == 0 and time.monotonic() - t < 20
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_ended_while_a_request_ahead_is_still_being_sent_nothing_is_raised(monkeypatch):
+    """A request larger than the pipe's buffer, to a process still warming up, is being
+    sent when this process unwinds: the process is ended, then the sending thread (its
+    write fails), then the pipe closed; the thread raises nothing."""
+    import threading
+
+    raised: list = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: raised.append(args.exc_type))
+    p = Preloaded("os", warm=_long_warm_up)
+    assert p.ahead("getpid", "x" * 8_000_000)
+    sending = p._sending
+    p.close(interrupt=True)
+    assert not sending.is_alive() and raised == []

@@ -36,7 +36,6 @@ import sys
 import threading
 import traceback
 from collections.abc import Callable
-from functools import partial
 from typing import Any, NoReturn
 
 from ._system import forking
@@ -132,11 +131,15 @@ def _serve(conn, mine, module: str, warm: Callable[[], None] | None, from_main: 
             return
 
 
-def _end(conn, proc) -> None:
-    """At this interpreter's exit, end a process never closed (idle, or running ahead)."""
-    conn.close()
+def _end(conn, proc, sending: threading.Thread | None = None) -> None:
+    """End a process at once (idle, or running ahead): it first, then the thread sending
+    it a request (whose write fails once its reader is gone), then this end of the pipe,
+    so that no write can go to a closed (or reused) descriptor."""
     proc.terminate()
     proc.join()
+    if sending is not None:
+        sending.join(timeout=10)
+    conn.close()
 
 
 def _stop(conn, proc) -> None:
@@ -187,7 +190,7 @@ class Preloaded:
                 signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         self._proc, self._conn = proc, mine
         # one never closed is stopped at exit, before multiprocessing would wait for it
-        self._at_exit = partial(_end, mine, proc)
+        self._at_exit = self._end_at_exit
         atexit.register(self._at_exit)
 
     def call(self, name: str, *args: Any, **kw: Any) -> Any:
@@ -251,14 +254,19 @@ class Preloaded:
     def _send(self, data: bytes) -> None:
         try:
             self._conn.send_bytes(data)
-        except OSError:                 # the process is gone: the answer's read says so
-            pass
+        except (OSError, TypeError, ValueError):   # the process is gone (or this end closed
+            pass                                    # as it ended): the answer's read says so
 
     def _sent(self) -> None:
         """Wait until a request sent :meth:`ahead` is in the pipe whole."""
         if self._sending is not None:
             self._sending.join()
             self._sending = None
+
+    def _end_at_exit(self) -> None:
+        """At this interpreter's exit, end a process never closed."""
+        if self._proc is not None:
+            _end(self._conn, self._proc, self._sending)
 
     def _ended(self) -> NoReturn:
         code = self._proc.exitcode if self._proc is not None else None
@@ -288,18 +296,16 @@ class Preloaded:
         atexit.unregister(self._at_exit)
         if interrupt and self._busy:    # a Ctrl-C at the terminal reached it too
             proc.join(timeout=0.5)
-            if proc.is_alive():
-                os.kill(proc.pid, signal.SIGINT)      # ignored if it is already unwinding
-            self._conn.close()
+            if proc.is_alive():         # SIGTERM: interrupts a call whatever SIGINT does
+                os.kill(proc.pid, signal.SIGTERM)     # ignored if it is already unwinding
+            self._conn.close()          # (no request is being sent: a call waits for that)
             proc.join(timeout=30)
             if proc.is_alive():
                 proc.terminate()
                 proc.join()
             return
         if interrupt:                   # idle, or running ahead (which writes nothing)
-            self._conn.close()
-            proc.terminate()
-            proc.join()
+            _end(self._conn, proc, self._sending)
             return
         self._sent()
         _stop(self._conn, proc)

@@ -129,12 +129,13 @@ def paper(
     sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
     if sc.t_final < 1.0:
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
-    # the report's writers load (matplotlib) in a process of their own, while this one
-    # starts numba and loads the kernels
-    with _report_process() as report:
-        n_steps = progress_total(sc) + (1 if robustness_samples else 0)
-        notes: list[str] = []
-        with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
+    n_steps = progress_total(sc) + (1 if robustness_samples else 0)
+    notes: list[str] = []
+    with claim_output(out_dir, "paper", _inputs(scenario, sc), notes):
+        # the report's writers load (matplotlib) in a process of their own, while this one
+        # starts numba and loads the kernels; it ends (its call interrupted, on an error)
+        # before the folder's lock is let go, so it never writes on without it
+        with _report_process() as report:
             _print_notes(notes)
             with _progress() as prog:
                 task = prog.add_task("paper study", total=n_steps)
