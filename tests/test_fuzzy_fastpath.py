@@ -13,7 +13,7 @@ from scipy.integrate import quad
 
 import armbench as ab
 from armbench.controllers.fuzzy import FIS, MF, FuzzyGainScheduler, Rule, Variable, paper_systems
-from armbench.controllers.fuzzy.law import fuzzy_fast_law, fuzzy_law
+from armbench.controllers.fuzzy.law import fuzzy_law
 from armbench.engine.specialise import nrt_free
 
 PL = ("trimf", "trapmf", "linsmf", "linzmf")
@@ -183,7 +183,8 @@ def test_paper_systems_and_scheduler_take_the_fast_path():
     ctrl = FuzzyGainScheduler()
     assert ctrl.fast_path
     law = ctrl.compiled()
-    assert law.kernel is fuzzy_fast_law and nrt_free(law.kernel)   # inlined, no refcounts
+    assert ctrl.unrolled and law.kernel.__name__ == "fuzzy_unrolled_law"  # (.unrolled)
+    assert nrt_free(law.kernel)                                     # inlined, no refcounts
     assert not FuzzyGainScheduler(inference="table").fast_path
 
 

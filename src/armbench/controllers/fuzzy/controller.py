@@ -14,6 +14,7 @@ from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
 from .settings import FuzzySettings
 from .table import build_table
+from .unrolled import unrolled_law
 
 __all__ = ["FuzzyGainScheduler"]
 
@@ -103,7 +104,8 @@ class FuzzyGainScheduler(CompiledController):
                            layout=tuple(lay), n_q=2)
 
     def _fast_law(self, on: float) -> CompiledLaw:
-        """The law on the max-min fast path (:func:`.law.fuzzy_fast_law`)."""
+        """The law on the max-min fast path: :func:`.law.fuzzy_fast_law`, unrolled to the
+        systems' structure where :func:`.unrolled.unrolled_law` can."""
         ns = len(self.systems)
         offsets = []
         at = 2 + 2 * ns
@@ -113,14 +115,22 @@ class FuzzyGainScheduler(CompiledController):
         params = np.concatenate([[on, float(ns)], offsets] + [s.fast_packed for s in self.systems])
         lay = [("schedule_on", 1), ("n_systems", 1), ("offsets", 2 * ns)]
         lay += [(f"system{i + 1}", s.fast_packed.size) for i, s in enumerate(self.systems)]
-        return CompiledLaw(fuzzy_fast_law, params, n_states=0, n_signals=3, layout=tuple(lay),
-                           n_q=2)
+        kernel = unrolled_law(params) or fuzzy_fast_law
+        return CompiledLaw(kernel, params, n_states=0, n_signals=3, layout=tuple(lay), n_q=2)
 
     @property
     def fast_path(self) -> bool:
         """Whether exact inference runs on the max-min fast path (every system's
         :attr:`~armbench.controllers.fuzzy.FIS.fast_path`; never with table inference)."""
-        return self.inference == "exact" and self._law.kernel is fuzzy_fast_law
+        return self.inference == "exact" and (self._law.kernel is fuzzy_fast_law
+                                              or self.unrolled)
+
+    @property
+    def unrolled(self) -> bool:
+        """Whether the fast path runs unrolled to the systems' structure
+        (:mod:`.unrolled`: two systems of two inputs and one output, piecewise-linear
+        input sets; the same numbers, about twice as fast in a closed loop)."""
+        return getattr(self._law.kernel, "__name__", "") == "fuzzy_unrolled_law"
 
     @classmethod
     def from_design(cls, design: FuzzyDesign = DEFAULT_DESIGN, **kw) -> FuzzyGainScheduler:

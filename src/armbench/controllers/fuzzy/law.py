@@ -77,6 +77,28 @@ def fuzzy_fast_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     sig[2] = float(mask)
 
 
+_SYSTEM1 = _SYSTEM2 = None      # the systems' unrolled inferences, written per law (.unrolled)
+
+
+def fuzzy_unrolled_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
+    """:func:`fuzzy_fast_law` of two systems (two inputs, one output each) with each
+    system's inference unrolled to its structure: a template, which
+    :func:`.unrolled.unrolled_law` copies into a module of its own beside the generated
+    ``_SYSTEM1`` and ``_SYSTEM2`` (:func:`.unrolled.system_source`), and compiles there."""
+    on_error = p[0] > 0.5
+    s0 = x[0] - xd[0] if on_error else x[0]
+    s1 = x[1] - xd[1] if on_error else x[1]
+    s2 = x[2] - xd[2] if on_error else x[2]
+    s3 = x[3] - xd[3] if on_error else x[3]
+    m1, k1 = _SYSTEM1(p, int(p[2]), int(p[3]), s0, s1)
+    m3, k3 = _SYSTEM2(p, int(p[4]), int(p[5]), s2, s3)
+    u[0] = -k1 * (x[0] - xd[0])
+    u[1] = -k3 * (x[2] - xd[2])
+    sig[0] = k1
+    sig[1] = k3
+    sig[2] = float(m1 | (m3 << 1))
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _table_inputs(p, x0, x1, x2, x3, r0, r1, r2, r3):
     if p[0] > 0.5:
