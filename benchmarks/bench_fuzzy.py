@@ -1,5 +1,6 @@
 """Fuzzy inference speed: armbench against scikit-fuzzy, on the paper's 5x5 K1 system, and
-the exact fuzzy loop before and after the max-min fast path.
+the exact fuzzy loop before and after the max-min fast path, and before and after it was
+unrolled to the systems' structure.
 
 Run: ``python benchmarks/bench_fuzzy.py`` (``--quick`` for shorter loop runs).  Prints
 
@@ -11,14 +12,17 @@ Run: ``python benchmarks/bench_fuzzy.py`` (``--quick`` for shorter loop runs).  
   the loop) and on random inputs, fast path and general kernel;
 * plant-steps per second of the exact fuzzy loop (``FuzzyGainScheduler()``, RK4 at
   6.25e-5 s, no halving check, the paper's arm and scenario) at B = 1 and B = 100, with
-  the general law (the loop before the fast path: the same code, unchanged) and the fast
-  law, run alternately, best of three each.
+  the general law (the loop before the fast path: the same code, unchanged), the fast
+  path's loops (:func:`~armbench.controllers.fuzzy.law.fuzzy_fast_law`, before it was
+  unrolled) and the unrolled law (what the controller runs), alternately, best of three
+  each; and the time per inference of one system unrolled against the fast path's loops.
 
 Timings, not assertions: nothing here is a test.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -28,6 +32,9 @@ from skfuzzy import control as ctrl
 
 import armbench as ab
 from armbench.controllers.fuzzy import FuzzyGainScheduler, paper_systems
+from armbench.controllers.fuzzy.fast import fast_eval_batch
+from armbench.controllers.fuzzy.law import fuzzy_fast_law
+from armbench.controllers.fuzzy.unrolled import unrolled_system
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from helpers import skfuzzy_system  # noqa: E402  (the same rebuild the tests check)
@@ -50,6 +57,14 @@ class GeneralLaw(FuzzyGainScheduler):
 
     def compiled(self):
         return self._general_law(1.0 if self.schedule_on == "error" else 0.0)
+
+
+class LoopedLaw(FuzzyGainScheduler):
+    """The exact fuzzy controller on the fast path's loops (:mod:`armbench.controllers.fuzzy.fast`),
+    before they were unrolled to the systems' structure."""
+
+    def compiled(self):
+        return dataclasses.replace(super().compiled(), kernel=fuzzy_fast_law)
 
 
 def skfuzzy_rows(fis, rng):
@@ -110,6 +125,31 @@ def inference_rows(rng):
         print(line)
 
 
+def unrolled_row(fis, rng):
+    """One inference of ``fis``, unrolled against the fast path's loops, each in a compiled
+    loop over a million inputs (no Python call per point)."""
+    from numba import njit
+
+    p, go = fis.fast_packed, fis.packed.size
+    one = unrolled_system(p, 0, go)
+
+    @njit
+    def unrolled(p, go, x, out):
+        for i in range(x.shape[0]):
+            out[i] = one(p, 0, go, x[i, 0], x[i, 1])[1]
+
+    x = rng.uniform([-1.6, -320], [1.6, 320], (1_000_000, 2))
+    a, b = np.empty(len(x)), np.empty((len(x), 1))
+    nf = np.zeros(len(x), dtype=np.int64)
+    unrolled(p, go, x[:2], a)
+    fast_eval_batch(p, 0, go, x[:2], b, nf)
+    tu = best_of(lambda: unrolled(p, go, x, a)) / len(x)
+    tl = best_of(lambda: fast_eval_batch(p, 0, go, x, b, nf)) / len(x)
+    assert np.array_equal(a, b[:, 0])
+    print(f"one inference, {fis.name}: unrolled {tu * 1e9:.0f} ns, the fast path's loops "
+          f"{tl * 1e9:.0f} ns ({tl / tu:.2f}x)")
+
+
 def loop_rate(controller, batch: int, t_final: float) -> float:
     arm = ab.TwoLinkArm()
     packed = np.tile(arm.packed, (batch, 1))
@@ -121,23 +161,26 @@ def loop_rate(controller, batch: int, t_final: float) -> float:
 
 
 def loop_rows(quick: bool):
-    laws = {"general law (before)": GeneralLaw(), "fast path (after)": FuzzyGainScheduler()}
-    assert laws["fast path (after)"].fast_path
+    laws = {"general law": GeneralLaw(), "fast path's loops": LoopedLaw(),
+            "unrolled": FuzzyGainScheduler()}
+    assert laws["unrolled"].unrolled
     for batch, t_final in ((1, 3.0 if quick else 15.0), (100, 0.15 if quick else 0.6)):
         best = dict.fromkeys(laws, 0.0)
         for _ in range(3):                      # alternately: the machine's speed drifts
             for name, c in laws.items():
                 best[name] = max(best[name], loop_rate(c, batch, t_final))
-        before, after = best.values()
+        general, looped, unrolled = best.values()
         print(f"exact fuzzy loop, B = {batch:>3}: " +
               ", ".join(f"{n} {v:,.0f} plant-steps/s" for n, v in best.items()) +
-              f", ratio {after / before:.1f}x")
+              f"; unrolled / loops {unrolled / looped:.2f}x, / general {unrolled / general:.1f}x")
 
 
 def main():
     rng = np.random.default_rng(0)
     skfuzzy_rows(paper_systems()[0], rng)
     inference_rows(rng)
+    for fis in paper_systems():
+        unrolled_row(fis, rng)
     loop_rows("--quick" in sys.argv)
 
 

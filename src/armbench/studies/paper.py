@@ -213,8 +213,8 @@ def _run_jobs(jobs, sc: Scenario, workers: int, tick, started=None):
 #: order of the pool's queue, which changes no result.  Fuzzy runs pay the exact inference,
 #: runs without the disturbance halve to the finest step (Coulomb friction at velocity
 #: reversals, docs/numerics.md), the sampled MPCs solve a QP at every sample.
-_COST = {("undisturbed", "fuzzy"): 3.4, ("main", "fuzzy"): 0.9, ("undisturbed", None): 0.55,
-         ("transient", "fuzzy"): 0.53, ("main", "mpc"): 0.52, ("mpc_variant", "mpc"): 0.5,
+_COST = {("undisturbed", "fuzzy"): 1.45, ("main", "fuzzy"): 0.36, ("undisturbed", None): 0.55,
+         ("transient", "fuzzy"): 0.27, ("main", "mpc"): 0.52, ("mpc_variant", "mpc"): 0.5,
          ("undisturbed", "mpc"): 0.14, ("transient", None): 0.05, ("main", None): 0.03,
          ("simulink", None): 0.01}
 #: MPC variants that cost less than the others: relinearised at rest without preview
