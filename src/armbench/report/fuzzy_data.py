@@ -9,6 +9,7 @@ them in the process that has the kernels loaded and hands them to the one that d
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -30,12 +31,14 @@ class FuzzyCurves:
     sets: dict[tuple[int, int], tuple[np.ndarray, list[tuple[str, np.ndarray]]]]
 
 
-def surface(fis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The first output over a grid of the first two inputs' ranges."""
+def surface(fis, output=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first output over a grid of the first two inputs' ranges; ``output(x)``: that
+    output at the grid's points ``x (N, 2)`` (default: ``fis.evaluate``'s first column)."""
     (lo0, hi0), (lo1, hi1) = fis.inputs[0].range, fis.inputs[1].range
     g0, g1 = np.meshgrid(np.linspace(lo0, hi0, SURFACE_POINTS),
                          np.linspace(lo1, hi1, SURFACE_POINTS))
-    z = fis.evaluate(np.column_stack([g0.ravel(), g1.ravel()]))[:, 0].reshape(g0.shape)
+    x = np.column_stack([g0.ravel(), g1.ravel()])
+    z = (fis.evaluate(x)[:, 0] if output is None else output(x)).reshape(g0.shape)
     return g0, g1, z
 
 
@@ -62,7 +65,9 @@ def mf_curves(var, x: np.ndarray) -> list[tuple[str, np.ndarray]]:
 def fuzzy_curves(fuzzy_ctrl) -> FuzzyCurves:
     """Everything the fuzzy figures of ``fuzzy_ctrl`` plot."""
     systems = fuzzy_ctrl.systems
-    surfaces = (tuple(surface(fis) for fis in systems[:2]) if len(systems) == 2 else ())
+    out = getattr(fuzzy_ctrl, "system_output", None)   # the law's own inference, where it has one
+    surfaces = (tuple(surface(fis, None if out is None else partial(out, k))
+                      for k, fis in enumerate(systems)) if len(systems) == 2 else ())
     sets = {}
     for k, fis in enumerate(systems):
         for j, var in enumerate(fis.inputs + fis.outputs):

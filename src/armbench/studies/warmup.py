@@ -67,8 +67,11 @@ def touch(item: Item) -> float:
 
         from ..report.fuzzy_data import mf_curves
 
-        for fis in systems[:2]:
-            fis.evaluate(np.zeros((1, len(fis.inputs))))
+        for k, fis in enumerate(systems[:2]):
+            if len(systems) == 2 and hasattr(ctrl, "system_output"):
+                ctrl.system_output(k, np.zeros((1, 2)))     # as report.fuzzy_data does
+            else:
+                fis.evaluate(np.zeros((1, len(fis.inputs))))
         mf_curves(systems[0].inputs[0], np.zeros(1))
     return time.perf_counter() - t0
 

@@ -14,7 +14,7 @@ from .mamdani import FIS
 from .paper import DEFAULT_DESIGN, FuzzyDesign, paper_systems
 from .settings import FuzzySettings
 from .table import build_table
-from .unrolled import unrolled_law
+from .unrolled import unrolled_eval, unrolled_law
 
 __all__ = ["FuzzyGainScheduler"]
 
@@ -199,6 +199,19 @@ class FuzzyGainScheduler(CompiledController):
             return np.column_stack([self.tables[0].evaluate(x[:, 0:2]),
                                     self.tables[1].evaluate(x[:, 2:4])])
         if len(self.systems) == 2:
-            return np.column_stack([self.systems[0].evaluate(x[:, 0:2])[:, 0],
-                                    self.systems[1].evaluate(x[:, 2:4])[:, 0]])
+            return np.column_stack([self.system_output(0, x[:, 0:2]),
+                                    self.system_output(1, x[:, 2:4])])
         return self.systems[0].evaluate(x)
+
+    def system_output(self, k: int, x) -> np.ndarray:
+        """The output of system ``k`` (0 or 1 of two) at inputs ``x (N, 2)``, by exact
+        inference: on the law's unrolled functions where it runs them (:attr:`unrolled`;
+        the same numbers as ``systems[k].evaluate(x)``, and nothing more to compile),
+        else by ``systems[k].evaluate``."""
+        x = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 2))
+        if not (self.unrolled and self.inference == "exact"):
+            return self.systems[k].evaluate(x)[:, 0]
+        out = np.empty(x.shape[0])
+        nofire = np.empty(x.shape[0], dtype=np.int64)
+        unrolled_eval(self._law.kernel)(self._law.params, k + 1, x, out, nofire)
+        return out

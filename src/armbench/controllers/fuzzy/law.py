@@ -99,6 +99,19 @@ def fuzzy_unrolled_law(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig):
     sig[2] = float(m1 | (m3 << 1))
 
 
+def fuzzy_unrolled_eval(p, system, x, out, nofire):
+    """Rows of ``x (N, 2)`` through system ``system`` (1 or 2) of the unrolled law: its
+    output into ``out (N,)`` and its no-fire bit into ``nofire (N,)`` (a template, beside
+    :func:`fuzzy_unrolled_law`)."""
+    for i in range(x.shape[0]):
+        if system == 1:
+            m, y = _SYSTEM1(p, int(p[2]), int(p[3]), x[i, 0], x[i, 1])
+        else:
+            m, y = _SYSTEM2(p, int(p[4]), int(p[5]), x[i, 0], x[i, 1])
+        out[i] = y
+        nofire[i] = m
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _table_inputs(p, x0, x1, x2, x3, r0, r1, r2, r3):
     if p[0] > 0.5:

@@ -49,8 +49,8 @@ from .packed import (
     OR_MAX,
 )
 
-__all__ = ["MAX_ENTRIES", "MAX_RECORDS", "system_source", "unrolled_law", "unrolled_reason",
-           "unrolled_system"]
+__all__ = ["MAX_ENTRIES", "MAX_RECORDS", "system_source", "unrolled_eval", "unrolled_law",
+           "unrolled_reason", "unrolled_system"]
 
 #: Largest number of rule records, and of (interval, output set) entries, written out:
 #: beyond them the generated function would take longer to compile than it saves.
@@ -301,7 +301,7 @@ def unrolled_law(params: np.ndarray):
     <armbench.controllers.fuzzy.FuzzyGainScheduler._fast_law>`), or ``None`` where a
     system is not unrolled (:func:`unrolled_reason`) or the law has another shape."""
     from ...engine.specialise import build_module
-    from .law import fuzzy_unrolled_law
+    from .law import fuzzy_unrolled_eval, fuzzy_unrolled_law
 
     p = np.asarray(params, dtype=float)
     if int(p[1]) != 2:
@@ -315,5 +315,12 @@ def unrolled_law(params: np.ndarray):
             return None
         name = f"_SYSTEM{k + 1}"
         texts[name] = _SYSTEM_DECORATOR + system_source(p, fo, go, name)
-    return build_module("fuzzy_law", (fuzzy_unrolled_law,), "fuzzy_unrolled_law", {}, _bound(),
-                        _SYSTEM_DECORATOR, generated=texts)
+    return build_module("fuzzy_law", (fuzzy_unrolled_law, fuzzy_unrolled_eval),
+                        "fuzzy_unrolled_law", {}, _bound(), _SYSTEM_DECORATOR, generated=texts)
+
+
+def unrolled_eval(kernel):
+    """The batch evaluation of one system beside the unrolled law ``kernel``
+    (:func:`.law.fuzzy_unrolled_eval`): the functions the law calls, so that evaluating
+    the systems (the report's control surfaces) compiles nothing more than the law."""
+    return kernel.py_func.__globals__["fuzzy_unrolled_eval"]
