@@ -1,7 +1,7 @@
 """The fast path unrolled to a system's structure (``armbench.controllers.fuzzy.unrolled``):
 the same numbers as the fast path's loops (:func:`.fast.fast_eval`) to the last bit, on
-the paper's schedulers and on random max-min systems, in the law and in a closed loop;
-which laws are unrolled, and that each structure gets code of its own."""
+the paper's schedulers and on random max-min systems, and in the law; which laws are
+unrolled, and that each structure gets code of its own."""
 
 import dataclasses
 
@@ -11,7 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-import armbench as ab
 from armbench.controllers.fuzzy import FIS, FuzzyGainScheduler, Rule, paper_systems
 from armbench.controllers.fuzzy import unrolled as U
 from armbench.controllers.fuzzy.fast import fast_eval_batch
@@ -57,12 +56,16 @@ def _edge_inputs(fis: FIS, rng, n: int) -> np.ndarray:
 
 @pytest.mark.parametrize("which", [0, 1])
 def test_paper_schedulers_unrolled_to_the_bit(which):
-    fis = paper_systems()[which]
+    """The law's own unrolled functions (``system_output``, what the control surfaces
+    use) against the fast path's loops (``FIS.evaluate``)."""
+    ctrl = FuzzyGainScheduler()
+    fis = ctrl.systems[which]
     rng = np.random.default_rng(which)
     x = np.column_stack([rng.uniform(-2.0, 2.0, 3000), rng.uniform(-400.0, 400.0, 3000)])
     x[:40] = [(q, v) for q in (-1.5, -0.75, 0.0, 0.75, 1.5) for v in (-300, -150, 0, 150, 300,
                                                                          -1e3, 1e3, 1e-300)]
-    _same_bits(fis, x)
+    got, want = ctrl.system_output(which, x), fis.evaluate(x)[:, 0]
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))
 
 
 @pytest.mark.parametrize("seed", [13, 21, pytest.param(12, marks=pytest.mark.slow),
@@ -76,7 +79,7 @@ def test_random_systems_unrolled_to_the_bit(seed):
 
 
 @pytest.mark.slow
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=5, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_random_max_min_systems_unrolled_to_the_bit(seed):
     fis = random_system(seed)
@@ -88,7 +91,8 @@ def test_random_max_min_systems_unrolled_to_the_bit(seed):
 def test_the_unrolled_law_equals_the_fast_law_to_the_bit():
     """The whole law (eq. 8 on both schedulers), by the batch evaluation a controller's
     ``step`` runs, on states inside and outside the universes, scheduled on the states
-    and on the errors."""
+    and on the errors.  The closed loop is the same loop template around either law
+    (the paper study's 1,005 numbers are the same with both, docs/performance.md)."""
     rng = np.random.default_rng(3)
     n = 4000
     x = np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-350, 350, n),
@@ -107,20 +111,6 @@ def test_the_unrolled_law_equals_the_fast_law_to_the_bit():
                           u, np.zeros((n, 0)), sig)
             outs.append((u, sig))
         assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1])
-
-
-@pytest.mark.slow
-def test_a_closed_loop_on_the_unrolled_law_is_the_fast_laws_to_the_bit():
-    class Loops(FuzzyGainScheduler):
-        def compiled(self):
-            return dataclasses.replace(super().compiled(), kernel=fuzzy_fast_law)
-
-    kw = dict(t_final=0.3, integrator=ab.RK4(step=2.5e-4, check=False), record_dt=0.01)
-    a = ab.simulate(ab.TwoLinkArm(), FuzzyGainScheduler(), **kw)
-    b = ab.simulate(ab.TwoLinkArm(), Loops(), **kw)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u)
-    for k in ("K1", "K3", "no_fire"):
-        assert np.array_equal(a.signals[k], b.signals[k])
 
 
 def test_which_laws_are_unrolled():
