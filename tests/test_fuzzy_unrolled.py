@@ -152,3 +152,74 @@ def test_each_structure_gets_its_own_code_and_values_share_it():
     assert swapped.unrolled and swapped.compiled().kernel is not base
     assert _source_of(swapped.compiled().kernel) != _source_of(base)
     assert "def _SYSTEM1(p, fo, go, x0, x1):" in _source_of(base)
+
+
+def _shuffled_tables(seed: int):
+    """The paper's schedulers with their rule tables shuffled: a structure of its own."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for fis in paper_systems():
+        cons = rng.permutation([r.consequent for r in fis.rules])
+        rules = tuple(Rule(r.antecedent, tuple(int(v) for v in c))
+                      for r, c in zip(fis.rules, cons, strict=True))
+        out.append(fis.with_(rules=rules))
+    return tuple(out)
+
+
+def test_threads_building_a_new_structure_at_once_share_one_law():
+    """Several threads building controllers of a structure not yet loaded (Monte-Carlo
+    threads, tuning jobs) all get the one compiled law, once its module has run."""
+    import sys
+    import threading
+
+    systems = _shuffled_tables(7)
+    got, errors = [], []
+
+    def build():
+        try:
+            got.append(FuzzyGainScheduler(systems).compiled().kernel)
+        except Exception as exc:        # what a thread raised, for the assertion below
+            errors.append(exc)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=build) for _ in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert not errors, errors
+    assert len(got) == 8 and all(k is got[0] for k in got)
+
+
+def test_a_pickled_controller_builds_its_law_again_in_another_process(tmp_path):
+    """The report's process is handed the controller pickled; the unrolled law, which
+    lives in a generated module, is built again there rather than carried along."""
+    import pickle
+    import subprocess
+    import sys
+
+    ctrl = FuzzyGainScheduler()
+    x = np.array([[0.3, 20.0, -0.2, -15.0], [1.6, 400.0, -2.0, 0.0]])
+    (tmp_path / "c.pkl").write_bytes(pickle.dumps(ctrl))
+    code = ("import pickle, sys, numpy as np\n"
+            f"c = pickle.loads(open({str(tmp_path / 'c.pkl')!r}, 'rb').read())\n"
+            f"g = c.gains(np.array({x.tolist()!r}))\n"
+            "print(c.unrolled, ' '.join(repr(float(v)) for v in g.ravel()))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    flag, *vals = r.stdout.split()
+    assert flag == "True" and [float(v) for v in vals] == ctrl.gains(x).ravel().tolist()
+
+
+def test_system_output_checks_its_inputs():
+    ctrl = FuzzyGainScheduler()
+    with pytest.raises(ValueError, match="inputs must be finite"):
+        ctrl.gains([[float("nan"), 0.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"inputs must have shape \(N, 2\)"):
+        ctrl.system_output(0, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="k must be 0 or 1"):
+        ctrl.system_output(2, np.zeros((1, 2)))

@@ -128,9 +128,22 @@ class FuzzyGainScheduler(CompiledController):
     @property
     def unrolled(self) -> bool:
         """Whether the fast path runs unrolled to the systems' structure
-        (:mod:`.unrolled`: two systems of two inputs and one output, piecewise-linear
-        input sets; the same numbers, about twice as fast in a closed loop)."""
+        (:mod:`.unrolled`: two systems of two inputs and one output, of a structure not
+        too large; the same numbers, about twice as fast in a closed loop)."""
         return getattr(self._law.kernel, "__name__", "") == "fuzzy_unrolled_law"
+
+    def __getstate__(self) -> dict:
+        """Pickled without an unrolled law, which lives in a generated module that another
+        process may not have loaded: it is built again there (:meth:`__setstate__`)."""
+        state = dict(self.__dict__)
+        if self.unrolled:
+            state["_law"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self._law is None:
+            self._law = self._fast_law(1.0 if self.schedule_on == "error" else 0.0)
 
     @classmethod
     def from_design(cls, design: FuzzyDesign = DEFAULT_DESIGN, **kw) -> FuzzyGainScheduler:
@@ -208,7 +221,10 @@ class FuzzyGainScheduler(CompiledController):
         inference: on the law's unrolled functions where it runs them (:attr:`unrolled`;
         the same numbers as ``systems[k].evaluate(x)``, and nothing more to compile),
         else by ``systems[k].evaluate``."""
-        x = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 2))
+        if len(self.systems) != 2 or k not in (0, 1):
+            raise ValueError(f"fuzzy.system_output: k must be 0 or 1 of two systems, got {k!r}"
+                             f" of {len(self.systems)}")
+        x = self.systems[k]._inputs(x)           # shape and finiteness, as evaluate checks
         if not (self.unrolled and self.inference == "exact"):
             return self.systems[k].evaluate(x)[:, 0]
         out = np.empty(x.shape[0])

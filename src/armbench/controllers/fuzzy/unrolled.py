@@ -10,7 +10,9 @@ intervals written out, the memberships and levels in local variables instead of
 scratch arrays, each interval's case (one set, two, more) known.  The values are still
 read from the packed block, at offsets from the system's start written as constants,
 so a system with the same structure and other values (the paper's schedulers on other
-universes, a tuning trial) runs the same compiled code.
+universes, most tuning trials) runs the same compiled code.  (The breakpoints inside an
+output's universe are structure: a corner a rounding error inside the universe's end
+adds an interval, and a structure.)
 
 Each operation is :mod:`.fast`'s, on the same operands and in the same order (the same
 helpers: :func:`.fast._trap`, :func:`.fast_geom._one`, ``_two``, ``_many``, the
@@ -34,20 +36,7 @@ import functools
 import numpy as np
 
 from . import fast as F
-from .packed import (
-    AND_MIN,
-    H_AND,
-    H_CLIP,
-    H_DEFAULT,
-    H_MFPAR,
-    H_MFTYPE,
-    H_NIN,
-    H_NOUT,
-    H_OR,
-    H_RANGES,
-    H_VSTART,
-    OR_MAX,
-)
+from . import packed as P
 
 __all__ = ["MAX_ENTRIES", "MAX_RECORDS", "system_source", "unrolled_eval", "unrolled_law",
            "unrolled_reason", "unrolled_system"]
@@ -80,7 +69,7 @@ def unrolled_reason(p: np.ndarray, fo: int, go: int) -> str | None:
     if records > MAX_RECORDS:
         return f"{records} rule records (more than {MAX_RECORDS})"
     entries = 0
-    for o in range(b.f(H_NOUT)):
+    for o in range(b.f(P.H_NOUT)):
         ob = b.g(F._F_OUT + o)
         gn = b.g(ob)
         entries += b.g(ob + 1 + gn + gn - 1)
@@ -94,10 +83,10 @@ def system_source(p: np.ndarray, fo: int, go: int, name: str) -> str:
     :func:`.fast.fast_eval` of the system at ``p[fo:]`` (fast block at ``p[go:]``)
     unrolled to its structure (:func:`unrolled_reason` must be ``None``)."""
     b = _Block(p, fo, go)
-    nin, nout = b.f(H_NIN), b.f(H_NOUT)
-    rng, vst = b.f(H_RANGES), b.f(H_VSTART)
-    clip = p[fo + H_CLIP] > 0
-    andm, orm = b.f(H_AND), b.f(H_OR)
+    nin, nout = b.f(P.H_NIN), b.f(P.H_NOUT)
+    rng, vst = b.f(P.H_RANGES), b.f(P.H_VSTART)
+    clip = p[fo + P.H_CLIP] > 0
+    andm, orm = b.f(P.H_AND), b.f(P.H_OR)
     nmu, nlev, mfs = b.g(F._F_NMU), b.g(F._F_NLEV), b.g(F._F_MFS)
     xs = [f"x{i}" for i in range(nin)]
     out = [f"def {name}(p, fo, go, {', '.join(xs)}):"]
@@ -115,14 +104,14 @@ def system_source(p: np.ndarray, fo: int, go: int, name: str) -> str:
         return f"lev{slot}"
 
     def conj(acc: str, m: str) -> str:
-        return f"min({acc}, {m})" if andm == AND_MIN else f"{acc} * {m}"
+        return f"min({acc}, {m})" if andm == P.AND_MIN else f"{acc} * {m}"
 
     def disj(acc: str, m: str) -> str:
-        return f"max({acc}, {m})" if orm == OR_MAX else f"{acc} + {m} - {acc} * {m}"
+        return f"max({acc}, {m})" if orm == P.OR_MAX else f"{acc} + {m} - {acc} * {m}"
 
     # memberships (.fast._memberships), their complements, then 1 and 0
     plin = b.g(F._F_PLIN) > 0
-    mft, mfp = b.f(H_MFTYPE), b.f(H_MFPAR)
+    mft, mfp = b.f(P.H_MFTYPE), b.f(P.H_MFPAR)
     for i in range(nin):
         if clip:
             put(1, f"x{i} = min(max(x{i}, p[fo + {rng + 2 * i}]), p[fo + {rng + 2 * i + 1}])")
@@ -248,7 +237,7 @@ def system_source(p: np.ndarray, fo: int, go: int, name: str) -> str:
         put(1, "if area > 0.0:")
         put(2, f"y{o} = mom / area")
         put(1, "else:")
-        put(2, f"y{o} = p[fo + {b.f(H_DEFAULT) + o}]")
+        put(2, f"y{o} = p[fo + {b.f(P.H_DEFAULT) + o}]")
         put(2, f"mask |= {1 << o}")
     put(1, f"return mask, {', '.join(f'y{o}' for o in range(nout))}")
     if scratch:
@@ -309,7 +298,7 @@ def unrolled_law(params: np.ndarray):
     texts = {}
     for k in range(2):
         fo, go = int(p[2 + 2 * k]), int(p[3 + 2 * k])
-        if int(p[fo + H_NIN]) != 2 or int(p[fo + H_NOUT]) != 1:
+        if int(p[fo + P.H_NIN]) != 2 or int(p[fo + P.H_NOUT]) != 1:
             return None
         if unrolled_reason(p, fo, go) is not None:
             return None
