@@ -8,6 +8,11 @@ tracking ``IAE(e1) + IAE(e3) + ...`` (``iae_pos``); with ``pareto`` also the con
 effort ``rms_u = sqrt(sum_j int u_j^2 dt / T)`` (N*m), for a Pareto front.  Trials that
 diverge or do not converge are kept, with penalised objectives (:func:`objective`).
 
+The study's first trials are the controller's own design and the space's extra designs
+(:meth:`.spaces.Space.start_points`), so its best is never worse than them.  It runs a
+fixed number of trials or, with a :class:`.budget.Budget` rule, until the rule says it
+has converged.
+
 The study lives in ``DIR/study.db`` (SQLite): an interrupted tune resumes where it
 stopped (trials that were running are failed and asked again).  Trials run in parallel
 on threads (the compiled loops release the GIL) or on a Dask cluster.
@@ -24,15 +29,16 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from ..config import ScenarioError
 from ..results import Status
+from .budget import Budget
 from .pareto import pareto_front
 from .scenario import Scenario
 from .spaces import Space, space_for
+from .tune_results import summary, trials_frame
 
-__all__ = ["TunePlan", "evaluate", "objective", "run_tune", "trials_frame"]
+__all__ = ["TunePlan", "evaluate", "make_plan", "objective", "pareto_front", "run_tune",
+           "trials_frame"]
 
 #: Added to the objective of a trial that stayed bounded but did not converge.
 PENALTY_NOT_CONVERGED = 10.0
@@ -45,7 +51,9 @@ SAMPLERS = ("tpe", "cmaes")
 
 @dataclass(frozen=True)
 class TunePlan:
-    """What a tune does; stored in ``DIR/tune_plan.json`` and checked on resume."""
+    """What a tune does; stored in ``DIR/tune_plan.json`` and checked on resume.
+    ``trials``: the most trials; ``stop``: the adequacy rule that may stop it sooner
+    (``None``: exactly ``trials``)."""
 
     scenario: dict
     controller: str
@@ -54,6 +62,7 @@ class TunePlan:
     sampler: str = "tpe"
     pareto: bool = False
     seed: int = 0
+    stop: Budget | None = None
 
     def space(self) -> Space:
         sc = Scenario.from_dict(self.scenario)
@@ -61,10 +70,11 @@ class TunePlan:
         return space_for(self.type_name, table, sc.plant.build().n_q)
 
     def key(self) -> dict:
+        space = self.space()
         return {"scenario": self.scenario, "controller": self.controller,
                 "type": self.type_name, "sampler": self.sampler, "pareto": self.pareto,
-                "seed": self.seed,
-                "space": [[p.name, p.lo, p.hi, p.log] for p in self.space().params]}
+                "seed": self.seed, "space": [[p.name, p.lo, p.hi, p.log] for p in space.params],
+                "start": space.start_points()[0]}
 
 
 def _table(doc: dict, name: str) -> dict:
@@ -75,8 +85,10 @@ def _table(doc: dict, name: str) -> dict:
                         f"(it has {', '.join(c['name'] for c in doc['controllers'])})")
 
 
-def make_plan(sc: Scenario, controller: str, trials: int, sampler: str = "tpe",
+def make_plan(sc: Scenario, controller: str, trials: int | Budget, sampler: str = "tpe",
               pareto: bool = False, seed: int = 0) -> TunePlan:
+    """The plan of a tune: ``trials`` a number, or a :class:`.budget.Budget` (fixed, or
+    the adequacy rule)."""
     if sampler not in SAMPLERS:
         raise ScenarioError(f"--sampler: must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
     if sampler == "cmaes" and pareto:
@@ -86,15 +98,14 @@ def make_plan(sc: Scenario, controller: str, trials: int, sampler: str = "tpe",
     if spec is None:
         raise ScenarioError(f"--controller: no controller named {controller!r} in the scenario "
                             f"(it has {', '.join(c.name for c in sc.controllers)})")
-    from ..registry import CONTROLLERS
-
-    type_name = spec.type
-    if type_name not in CONTROLLERS:
-        raise ScenarioError(f"--controller: {controller!r} is of type {type_name!r}, which has no "
-                            "search space (built-in types only)")
+    budget = trials if isinstance(trials, Budget) else Budget(fixed=trials)
     doc["controllers"] = [c for c in doc["controllers"] if c["name"] == controller]
-    plan = TunePlan(doc, controller, type_name, trials, sampler, pareto, seed)
-    plan.space()            # refuses a type without a space now, not in a trial
+    plan = TunePlan(doc, controller, spec.type, budget.most(), sampler, pareto, seed,
+                    None if budget.fixed is not None else budget)
+    try:
+        plan.space()        # refuses a type without a space now, not in a trial
+    except ScenarioError as exc:
+        raise ScenarioError(f"--controller: {controller!r}: {exc}") from None
     return plan
 
 
@@ -173,13 +184,14 @@ def check_plan(out: Path, plan: TunePlan) -> None:
     _replace(f, lambda p: p.write_text(json.dumps(key, indent=2)))
 
 
-def _sampler(plan: TunePlan):
+def _sampler(plan: TunePlan, dim: int):
     import optuna
 
     if plan.sampler == "cmaes":
         return optuna.samplers.CmaEsSampler(seed=plan.seed, warn_independent_sampling=False)
+    least = plan.trials if plan.stop is None else plan.stop.minimum(dim)
     return optuna.samplers.TPESampler(seed=plan.seed, multivariate=True, group=False,
-                                      n_startup_trials=max(5, min(20, plan.trials // 5)))
+                                      n_startup_trials=max(5, min(20, least // 5)))
 
 
 def _suggest(trial, space: Space) -> dict:
@@ -188,45 +200,57 @@ def _suggest(trial, space: Space) -> dict:
 
 def open_study(plan: TunePlan, out: Path):
     """The study in ``out/study.db`` (created or loaded), with its stale trials failed and
-    asked again."""
+    asked again; a new study's first trials are the space's start points (the design)."""
     import optuna
     from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    space = plan.space()
     storage = optuna.storages.RDBStorage(f"sqlite:///{out / 'study.db'}")
     study = optuna.create_study(storage=storage, study_name=plan.controller,
                                 directions=["minimize"] * (2 if plan.pareto else 1),
-                                sampler=_sampler(plan), load_if_exists=True)
+                                sampler=_sampler(plan, len(space.params)), load_if_exists=True)
+    if not study.get_trials(deepcopy=False):
+        for label, point in space.start_points()[0]:
+            study.enqueue_trial(point, user_attrs={"design": label})
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
         if t.state == TrialState.RUNNING:
             study.tell(t.number, state=TrialState.FAIL)
-            study.enqueue_trial(t.params, skip_if_exists=False)
+            study.enqueue_trial(t.params, skip_if_exists=False,
+                                user_attrs={k: v for k, v in t.user_attrs.items() if k == "design"})
     return study
 
 
-def _counted(study) -> int:
+def _completed(study) -> list[float]:
+    """The first objective of each completed trial, in trial order."""
     from optuna.trial import TrialState
 
-    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    return [t.values[0] for t in sorted(done, key=lambda t: t.number)]
 
 
 def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
              on_trial: Callable[[int, int], None] | None = None):
-    """Run the study to ``plan.trials`` completed trials (counting those of an earlier run);
-    ``client``: a Dask client (else ``jobs`` threads).  Returns the study.
+    """Run the study to ``plan.trials`` completed trials (counting those of an earlier run),
+    or until ``plan.stop`` says it has converged; ``client``: a Dask client (else ``jobs``
+    threads).  Returns the study.
 
     The sampler sees the same trials at each ask whatever the timing: trial ``k`` is asked
     once trial ``k - jobs`` has finished, knowing exactly trials ``0 .. k - jobs`` (told in
     trial order: one that finishes early waits for its turn).  So the same seed and
     ``jobs`` give the same study; telling each trial as it finished made the later trials
-    depend on which had finished first."""
+    depend on which had finished first.  The stop rule is checked as each trial is told,
+    on the trials told: once it holds no trial is asked, and those already asked finish."""
     study = open_study(plan, out)
     space = plan.space()
-    todo = plan.trials - _counted(study)
+    history = _completed(study)
+    dim = len(space.params)
+    todo = plan.trials - len(history)
     done = plan.trials - max(todo, 0)
+    stopped = plan.stop is not None and plan.stop.converged(history, dim)
     if on_trial:
         on_trial(done, plan.trials)
-    if todo <= 0:
+    if todo <= 0 or stopped:
         return study
     pool = None if client is not None else ThreadPoolExecutor(max(1, jobs))
     width = ahead = max(1, jobs)
@@ -245,22 +269,27 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
         order.append(trial)
 
     def tell_next() -> None:
-        nonlocal told
+        nonlocal told, stopped
         trial, res = order[told], results.pop(told)
         for k, v in _attrs(res).items():
             trial.set_user_attr(k, v)
-        study.tell(trial, objective(res, plan.pareto))
+        values = objective(res, plan.pareto)
+        study.tell(trial, values)
         told += 1
+        history.append(values[0])
+        stopped = stopped or (plan.stop is not None and plan.stop.converged(history, dim))
 
     try:
-        while len(order) < todo or running:
-            while len(order) < todo and len(running) < width:
+        while (len(order) < todo and not stopped) or running:
+            while len(order) < todo and len(running) < width and not stopped:
                 before = len(order) - ahead         # must be told before the next ask
                 if before >= 0:
                     if any(i not in results for i in range(told, before + 1)):
                         break                       # not all finished yet
                     while told <= before:
                         tell_next()
+                    if stopped:
+                        break
                 submit()
             if not running:
                 break
@@ -294,73 +323,6 @@ def _attrs(res: dict) -> dict:
             v = None
         out[k] = v
     return out
-
-
-def trials_frame(study, plan: TunePlan):
-    """The trial table: one row per trial (number, state, objectives, status, metrics,
-    parameters ``param.<name>``)."""
-    import pandas as pd
-
-    rows = []
-    for t in study.get_trials(deepcopy=False):
-        a = t.user_attrs
-        row = {"number": t.number, "state": t.state.name, "status": a.get("status"),
-               "objective": t.values[0] if t.values else math.nan,
-               "iae_pos": a.get("iae_pos"), "itae_pos": a.get("itae_pos"),
-               "rms_u": a.get("rms_u"), "peak_u": a.get("peak_u"), "step": a.get("step"),
-               "diverged_at": a.get("diverged_at"), "wall_s": a.get("wall_s"),
-               "error": a.get("error")}
-        for i in range(4):
-            for k in ("IAE", "ITAE"):
-                vals = a.get(k) or []
-                row[f"{k}_e{i + 1}"] = vals[i] if i < len(vals) else None
-        for k, v in t.params.items():
-            row[f"param.{k}"] = v
-        rows.append(row)
-    df = pd.DataFrame(rows)
-    for c in df.columns:
-        if c not in ("state", "status", "error"):
-            df[c] = pd.to_numeric(df[c], errors="coerce")
-    return df
-
-
-def best_row(df):
-    """The ``ok`` trial of least ``iae_pos`` (``None`` where no trial is ``ok``)."""
-    ok = df[df["status"] == Status.OK.value]
-    if ok.empty:
-        return None
-    return ok.loc[ok["iae_pos"].idxmin()]
-
-
-def params_of(row) -> dict:
-    return {k[6:]: float(v) for k, v in row.items() if k.startswith("param.") and np.isfinite(v)}
-
-
-def summary(study, plan: TunePlan) -> dict:
-    """``best`` (params, status, IAE, ITAE, iae_pos, peak_u, rms_u) and the ``pareto`` list."""
-    df = trials_frame(study, plan)
-    b = best_row(df)
-    best = None
-    if b is not None:
-        best = {"trial": int(b["number"]), "params": params_of(b), "status": b["status"],
-                "IAE": [float(b[f"IAE_e{i}"]) for i in range(1, 5) if np.isfinite(b[f"IAE_e{i}"])],
-                "ITAE": [float(b[f"ITAE_e{i}"]) for i in range(1, 5)
-                         if np.isfinite(b[f"ITAE_e{i}"])],
-                "iae_pos": float(b["iae_pos"]), "peak_u": float(b["peak_u"]),
-                "rms_u": float(b["rms_u"]), "step": float(b["step"])}
-    front = [{"IAE": float(df.loc[i, "iae_pos"]), "rms_u": float(df.loc[i, "rms_u"]),
-              "peak_u": float(df.loc[i, "peak_u"]), "trial": int(df.loc[i, "number"]),
-              "params": params_of(df.loc[i])} for i in pareto_front(df)]
-    counts = df["status"].value_counts(dropna=False).to_dict()
-    return {"controller": plan.controller, "type": plan.type_name, "trials": int(len(df)),
-            "completed": int((df["state"] == "COMPLETE").sum()), "sampler": plan.sampler,
-            "objective": "iae_pos, rms_u" if plan.pareto else "iae_pos", "seed": plan.seed,
-            "space": [{"name": p.name, "lo": p.lo, "hi": p.hi, "log": p.log}
-                      for p in plan.space().params],
-            "space_note": plan.space().note,
-            "statuses": {str(k): int(v) for k, v in counts.items()},
-            "best": best, "pareto": front,
-            "trial_wall_s": float(np.nansum(df["wall_s"].to_numpy(dtype=float)))}
 
 
 def write_outputs(study, plan: TunePlan, out: Path, figures: bool = True) -> dict:

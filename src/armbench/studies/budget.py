@@ -1,0 +1,85 @@
+"""How many trials a tuning study runs: a fixed number, or the adequacy rule.
+
+The rule scales the budget with the search's dimension and stops on convergence: at
+least ``max(floor, per_dim * dim)`` trials, at most ``cap``, and it stops once no trial in
+the last ``window`` (a fraction) of the trials improved the best objective by more than
+``tol`` of it.  A fixed budget below the rule's minimum is reported as such: claims resting
+on it are undecided.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..config import ScenarioError
+
+__all__ = ["Budget", "parse_trials"]
+
+
+@dataclass(frozen=True)
+class Budget:
+    """``fixed`` trials per study, or (``fixed = None``) the adequacy rule's numbers."""
+
+    fixed: int | None = None
+    floor: int = 20
+    per_dim: int = 8
+    cap: int = 200
+    window: float = 0.4
+    tol: float = 0.01
+
+    @property
+    def adaptive(self) -> bool:
+        return self.fixed is None
+
+    def minimum(self, dim: int) -> int:
+        """The rule's least number of trials for a search of ``dim`` parameters."""
+        return min(self.cap, max(self.floor, self.per_dim * dim))
+
+    def most(self) -> int:
+        """The trials a study runs at most."""
+        return self.fixed if self.fixed is not None else self.cap
+
+    def below_rule(self, trials: int, dim: int) -> bool:
+        """Whether ``trials`` is fewer than the rule asks of a ``dim``-parameter search."""
+        return trials < self.minimum(dim)
+
+    def converged(self, values: Sequence[float], dim: int) -> bool:
+        """Whether the objectives ``values`` (in trial order) satisfy the rule: at least the
+        minimum, and no improvement above ``tol`` of the best in the last ``window``."""
+        n = len(values)
+        if self.fixed is not None or n < self.minimum(dim):
+            return False
+        before = n - math.ceil(self.window * n)
+        if before <= 0:
+            return False
+        best = min(values)
+        return min(values[:before]) - best <= self.tol * abs(best)
+
+    def rule(self) -> dict:
+        """The rule and its numbers, for ``compare.json``."""
+        text = (f"at least max({self.floor}, {self.per_dim} x dimension) trials, at most "
+                f"{self.cap}; stop once the last {self.window:.0%} of the trials improved the best "
+                f"objective by no more than {self.tol:.0%} of it")
+        out = {"floor": self.floor, "per_dim": self.per_dim, "cap": self.cap,
+               "window": self.window, "tol": self.tol, "text": text}
+        if self.fixed is not None:
+            return {"rule": "fixed", "trials": self.fixed, "adequacy": out}
+        return {"rule": "adaptive", **out}
+
+
+def parse_trials(text: str | int, key: str = "--trials") -> Budget:
+    """``"auto"`` (the adequacy rule) or a fixed number of trials ``>= 1``."""
+    if isinstance(text, int) and not isinstance(text, bool):
+        n = text
+    elif isinstance(text, str) and text.strip().lower() == "auto":
+        return Budget()
+    else:
+        try:
+            n = int(str(text).strip())
+        except ValueError:
+            raise ScenarioError(f"{key}: must be 'auto' or a number of trials, got {text!r}") from None
+    if not 1 <= n <= 100_000:
+        raise ScenarioError(f"{key}: must be 'auto' or from 1 to 100000, got {n}")
+    return Budget(fixed=n)
