@@ -70,7 +70,10 @@ class CompiledLaw:
     ``scalar`` is an optional form on scalars for the lane loop
     (:mod:`armbench.engine.lanes`); ``layout`` names the blocks of ``params`` in order,
     ``(name, length)``, declared once where the law is; ``n_q`` is the number of joints
-    the law is written for (``None``: any).
+    the law is written for (``None``: any).  ``lag = (z_off, p_off)`` marks a sampled law
+    whose torque reaches the plant through a first-order lag (:mod:`armbench.arena`): the
+    loop applies ``u + (z[z_off + j] - u) exp(-(t - t_k) params[p_off])`` between samples,
+    ``z[z_off:]`` being the lag's value at the sample ``t_k``.
     """
 
     kernel: Callable
@@ -82,6 +85,7 @@ class CompiledLaw:
     scalar: Callable | None = None
     layout: tuple[tuple[str, int], ...] = ()
     n_q: int | None = None
+    lag: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if not hasattr(self.kernel, "py_func"):
@@ -93,6 +97,10 @@ class CompiledLaw:
         if z0.size != self.n_states:
             raise ValueError(f"CompiledLaw.z0: must have n_states = {self.n_states} values, "
                              f"got {z0.size}")
+        if self.lag is not None and not (self.discrete and 0 <= self.lag[0] < self.n_states
+                                         and 0 <= self.lag[1] < params.size):
+            raise ValueError(f"CompiledLaw.lag: must point into z and params of a discrete law, "
+                             f"got {self.lag}")
         if self.layout and sum(n for _, n in self.layout) != params.size:
             raise ValueError(f"CompiledLaw.layout: covers {sum(n for _, n in self.layout)} "
                              f"values, params has {params.size}")

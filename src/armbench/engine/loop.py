@@ -21,6 +21,9 @@ Bound in each generated copy (placeholders here):
 * sizes ``NQ`` (joints), ``NX = 2 NQ`` (states), ``NU`` (inputs, and disturbance
   channels) and the metric offsets of :func:`metric_layout` (``M_IAE`` ...);
 * ``_LAW(t, x, xd, ad, d, z, p, ref, dist, u, zout, sig)``, the control law;
+* ``LAG_Z``, ``LAG_P``: for a sampled law with an actuator lag (``CompiledLaw.lag``), the
+  offsets of the lag's value at the sample in ``z`` and of its rate ``1 / tau`` in the law's
+  parameters (``LAG_Z = -1``: no lag, the torque held);
 * the plant's ``_AUX0(x) -> aux`` at a step's start, ``_AUXS(aux, x, xs) -> aux`` at a
   stage and ``_XDOT(x, aux, u, d, p, w, out)`` (:class:`armbench.plants.base.AuxHint`;
   for plants without one, hooks that compute nothing and call the plain ``xdot``).
@@ -38,6 +41,7 @@ CONTINUOUS, SAMPLED, DISCRETE = 0, 1, 2
 OK, DIVERGED = 0, 1
 
 NQ = NX = NU = 0                                       # sizes, bound per copy
+LAG_Z, LAG_P = -1, 0                                   # the actuator lag, bound per copy
 M_IAE = M_ITAE = M_ISE = M_ITSE = M_PEAK_E = M_EFFORT = M_PEAK_U = M_TV_U = 0
 _LAW = _AUX0 = _AUXS = _XDOT = _PLANT_XDOT = None      # functions, bound per copy
 
@@ -245,6 +249,15 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
             for j in range(NU):
                 ua[j] = uh[b, j]
                 finite = finite and math.isfinite(ua[j])
+            lag_t = 0.0
+            if LAG_Z >= 0:
+                # the lag's exact response to the held command, from its value at the sample
+                # (the end point is no sample: the lag goes on from the last one)
+                k_s = k - k % sps if not (last and k % sps == 0 and k > 0) else k - sps
+                lag_t = t - (t0 + k_s * h)
+                lag_g = math.exp(-lag_t * cp[LAG_P])
+                for j in range(NU):
+                    ua[j] = uh[b, j] + (za[LAG_Z + j] - uh[b, j]) * lag_g
             if not finite:
                 status[b] = DIVERGED
                 t_div[b] = t
@@ -291,6 +304,10 @@ def run_batch(cp, nz, nsig, mode, sps, ts, x0, z0, p, ref, dist, t0, h, n_steps,
                         ks[s, NX + c] = zo[c]
                     for j in range(NU):
                         us[j] = u[j]
+                elif LAG_Z >= 0 and s > 0:
+                    lag_g = math.exp(-(lag_t + frac * h) * cp[LAG_P])
+                    for j in range(NU):
+                        us[j] = uh[b, j] + (za[LAG_Z + j] - uh[b, j]) * lag_g
                 else:
                     for j in range(NU):
                         us[j] = ua[j]

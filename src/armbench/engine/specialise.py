@@ -297,9 +297,11 @@ def loop_for(plant, law):
                 'pipeline_class=NoAliasCompiler)\n')
         hooks, aliases = _plant_bindings(plant)
         templates = (_loop.PLAIN_PLANT if aliases else ()) + _loop.LOOP_TEMPLATES
-        return build_module(f"loop_{_tag(law.kernel)}", templates, "run_batch", _sizes(plant),
-                            {"_LAW": fn, **hooks}, deco, aliases)
-    return _once(("loop", plant.xdot, plant.aux, plant.n_q, plant.n_u, law.kernel), make)
+        lag = {"LAG_Z": -1, "LAG_P": 0} if law.lag is None else \
+            {"LAG_Z": law.lag[0], "LAG_P": law.lag[1]}
+        return build_module(f"loop_{_tag(law.kernel)}", templates, "run_batch",
+                            {**_sizes(plant), **lag}, {"_LAW": fn, **hooks}, deco, aliases)
+    return _once(("loop", plant.xdot, plant.aux, plant.n_q, plant.n_u, law.kernel, law.lag), make)
 
 
 def apply_for(law):
