@@ -131,7 +131,14 @@ def compare(
     scenario: Annotated[Path | None, typer.Argument(
         help="Scenario TOML file; default: the built-in fair comparison (the paper's arm, "
              "u_max = 200 N*m, every family).")] = None,
-    trials: Annotated[int, typer.Option(help="Trials per family.", min=1, max=100_000)] = 100,
+    trials: Annotated[str, typer.Option(
+        help="Trials per seed of each family: 'auto' (the adequacy rule: at least max(20, 8 x "
+             "the search's dimension), at most 200, stopping once converged) or a fixed number.")]
+    = "auto",
+    seeds: Annotated[int, typer.Option(help="Independent studies (seeds) per family; claims need "
+                                            "at least 3.", min=1, max=100)] = 3,
+    ideal: Annotated[bool, typer.Option(help="Also compare in the ideal arena (every physical "
+                                             "term off, every controller continuous).")] = True,
     out_dir: Annotated[Path, typer.Option("--out", help="Results folder (resumable).")]
     = Path("results/compare"),
     samples: Annotated[int, typer.Option(help="Paired Monte-Carlo samples per tuned design "
@@ -145,10 +152,12 @@ def compare(
         help="Comma-separated controller names to compare (default: every one).")] = None,
 ) -> None:
     """Tune every controller family of a scenario with the same budget and objective in the
-    same arena, then run each tuned design in the paired Monte-Carlo; writes compare.json
-    and a report."""
+    same arena (on several seeds, and again in the ideal arena), then run each tuned design
+    in the paired Monte-Carlo; writes compare.json and a report."""
+    from .studies.budget import parse_trials
     from .studies.fair import builtin_fair, run_compare
 
+    budget = parse_trials(trials)
     sc = builtin_fair() if scenario is None else _scenario(scenario)
     client = _client(scheduler)
     try:
@@ -158,7 +167,8 @@ def compare(
             def tick(msg: str, done: int | None = None, total: int | None = None) -> None:
                 prog.update(task, description=msg, completed=done or 0, total=total)
 
-            doc = run_compare(sc, out_dir, trials=trials, samples=samples,
+            doc = run_compare(sc, out_dir, trials=budget.fixed or "auto", seeds=seeds,
+                              ideal=ideal, samples=samples,
                               jobs=jobs or _cores(), client=client, seed=seed, figures=figures,
                               inputs=_inputs(scenario, sc), on_progress=tick,
                               families=None if families is None else
@@ -168,11 +178,14 @@ def compare(
             client.close()
     for name, f in doc["families"].items():
         b = f["best"]
+        sp = f["spread"]
         if b is None:
             say(f"{name}: no ok design in {f['trials']} trials")
         else:
-            say(f"{name}: best IAE(e1)+IAE(e3) {b['iae_pos']:.4g} ({b['status']}), rms_u "
-                f"{b['rms_u']:.4g}, peak_u {b['peak_u']:.4g} N*m")
+            say(f"{name}: best IAE(e1)+IAE(e3) {b['iae_pos']:.4g} ({b['status']}; seeds "
+                f"[{sp['min']:.4g}, {sp['max']:.4g}]), rms_u {b['rms_u']:.4g}, peak_u "
+                f"{b['peak_u']:.4g} N*m, {f['trials']} trials"
+                + (f"; at a bound: {', '.join(f['at_bound'])}" if f["at_bound"] else ""))
     for line in doc.get("claims_text", []):
         say(line)
     say(f"written: {Path(out_dir) / 'compare.json'}, report.md, report.html")

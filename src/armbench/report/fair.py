@@ -1,5 +1,7 @@
-"""The report of ``armbench compare``: Pareto fronts, the table at equal effort, robustness
-with intervals, and the paper's claims in plain words."""
+"""The report of ``armbench compare``: the budget, the paper's claims with their verdicts,
+the rankings in the scenario's arena and in the ideal arena with the seeds' spread and the
+parameters at a bound, Pareto fronts, the table at equal effort and robustness with
+intervals."""
 
 from __future__ import annotations
 
@@ -8,7 +10,8 @@ from pathlib import Path
 
 from .render import Block, fmt, render_html, render_markdown
 
-__all__ = ["fair_blocks", "paper_section", "write_report", "wilson"]
+__all__ = ["budget_text", "claim_blocks", "fair_blocks", "paper_section", "ranking_blocks",
+           "write_report", "wilson"]
 
 
 def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -44,19 +47,92 @@ def _arena_text(a: dict) -> str:
     return "; ".join(parts)
 
 
+def budget_text(bud: dict) -> str:
+    """The budget in words: the rule (or the fixed number), the seeds, the sampler."""
+    seeds = bud.get("seeds", 1)
+    if bud.get("rule") == "adaptive":
+        what = f"the adequacy rule ({bud['text']})"
+    else:
+        what = f"{bud['trials_per_family']} trials per seed (fixed)"
+        if bud.get("below_rule"):
+            what += (" — below the adequacy rule's minimum for "
+                     + ", ".join(bud["below_rule"]) + ", so the claims are undecided")
+    return (f"{what}, on {seeds} seed{'s' if seeds != 1 else ''} of {bud['sampler']} from seed "
+            f"{bud['seed']}")
+
+
+def _seeds_text(f: dict) -> str:
+    sp = f.get("spread")
+    if sp is None:
+        return "—"
+    return f"[{fmt(sp['min'])}, {fmt(sp['max'])}] ({sp['ok_seeds']}/{len(f['seeds'])} ok)"
+
+
+def _ranks(fams: dict) -> dict[str, int]:
+    order = sorted((f["best"]["iae_pos"], n) for n, f in fams.items() if f["best"])
+    return {n: i + 1 for i, (_, n) in enumerate(order)}
+
+
+def ranking_blocks(doc: dict) -> list[Block]:
+    """Both arenas' rankings by tracking: each family's best, its seeds' spread, its own
+    design's tracking and the parameters at a bound of the search."""
+    ideal = (doc.get("ideal") or {}).get("families") or {}
+    phys = doc["families"]
+    rp, ri = _ranks(phys), _ranks(ideal)
+    rows = []
+    for n in sorted(phys, key=lambda n: rp.get(n, len(phys) + 1)):
+        f, g = phys[n], ideal.get(n)
+        d = f.get("default")
+        row = [n, f"{rp[n]}" if n in rp else "—", fmt(f["best"]["iae_pos"] if f["best"] else None),
+               _seeds_text(f), "—" if d is None else f"{fmt(d['iae_pos'])} ({d['status']})",
+               ", ".join(f.get("at_bound") or []) or "—"]
+        if ideal:
+            row += ["—" if g is None or n not in ri else f"{ri[n]}",
+                    fmt(g["best"]["iae_pos"] if g and g["best"] else None),
+                    "—" if g is None else _seeds_text(g),
+                    "—" if g is None else ", ".join(g.get("at_bound") or []) or "—"]
+        rows.append(row)
+    head = ["family", "rank", "best IAE(e1)+IAE(e3)", "seeds' bests [min, max]", "own design",
+            "at a bound"]
+    if ideal:
+        head += ["ideal: rank", "ideal: best", "ideal: seeds' bests", "ideal: at a bound"]
+    text = ("Ranked by the best tracking error over all seeds.  The seeds' spread is what a "
+            "claim must exceed; a parameter at a bound (within 5 % of its range, on a log "
+            "scale for log parameters) says the best may lie outside the search.")
+    if ideal:
+        text += f"  The ideal arena: {_arena_text(doc['ideal']['arena'])}."
+    return [Block("h2", "Rankings: the scenario's arena and the ideal arena"), Block("p", text),
+            Block("table", (head, rows))]
+
+
+def claim_blocks(doc: dict) -> list[Block]:
+    """The claims with their verdicts and numbers, and which change with the arena."""
+    claims = doc.get("claims_text") or []
+    if not claims:
+        return []
+    b = [Block("h2", "The paper's claims"),
+         Block("p", "A claim holds only where the difference exceeds the spread across seeds "
+                    "(tracking, at equal effort) or the Monte-Carlo's intervals (robustness); it "
+                    "fails where the opposite does; otherwise it is undecided."),
+         Block("list", claims)]
+    if doc.get("ideal") is not None:
+        moved = doc.get("claims_changing_with_arena") or []
+        b.append(Block("p", "Claims whose verdict changes with the arena: "
+                            + (", ".join(moved) if moved else "none") + "."))
+    return b
+
+
 def fair_blocks(sc, doc: dict, figures: bool) -> list[Block]:
     b = [Block("h1", f"armbench compare: {doc['scenario']}")]
-    bud = doc["budget"]
-    b.append(Block("p", f"Every family below was tuned with the same budget — **{bud['trials_per_family']} "
-                        f"trials** of {bud['sampler']}, seed {bud['seed']} — on the same objectives "
+    b.append(Block("p", f"Every family below was tuned with the same budget — "
+                        f"**{budget_text(doc['budget'])}** — on the same objectives "
                         "(tracking IAE(e1)+IAE(e3) and effort rms_u = sqrt(Σ∫u²dt / T)), in one "
-                        f"arena: {_arena_text(doc['arena'])}.  Every trial is step-checked; "
-                        "diverged and not-converged trials are kept and penalised.  A family's "
-                        "best design is its `ok` trial of least tracking error."))
-    claims = doc.get("claims_text") or []
-    if claims:
-        b.append(Block("h2", "The paper's claims at equal effort"))
-        b.append(Block("list", claims))
+                        f"arena: {_arena_text(doc['arena'])}.  Each study starts from the "
+                        "family's own design.  Every trial is step-checked; diverged and "
+                        "not-converged trials are kept and penalised.  A family's best design "
+                        "is its `ok` trial of least tracking error over all seeds."))
+    b += claim_blocks(doc)
+    b += ranking_blocks(doc)
     if figures:
         b.append(Block("img", "figures/pareto.png",
                        "Every ok trial of each family in (effort, tracking), and its Pareto front."))
@@ -70,7 +146,7 @@ def fair_blocks(sc, doc: dict, figures: bool) -> list[Block]:
             continue
         rows.append([n, f["type"], be["status"], fmt(be["iae_pos"]),
                      " ".join(fmt(v) for v in be["IAE"]), fmt(be["peak_u"]), fmt(be["rms_u"]), st,
-                     _params(be["params"])])
+                     _params(be["params"]) + (f" (seed {be['seed']})" if "seed" in be else "")])
     b.append(Block("table", (["family", "type", "status", "IAE(e1)+IAE(e3)", "IAE e1..e4",
                               "peak_u (N·m)", "rms_u (N·m)", "trials", "parameters"], rows)))
     ee = doc["equal_effort"]
@@ -123,7 +199,11 @@ def write_report(folder: Path, sc, doc: dict, frames: dict, *, figures: bool = T
         fig.mkdir(exist_ok=True)
         pareto_figure(frames, fig / "pareto.png")
         for n, df in frames.items():
-            history_figure(df, fig / f"history_{n}.png", n)
+            title = n
+            if "seed" in df:         # the first seed's history
+                first = df["seed"].min()
+                df, title = df[df["seed"] == first], f"{n} (seed {first})"
+            history_figure(df, fig / f"history_{n}.png", title)
     blocks = fair_blocks(sc, doc, figures)
     (folder / "report.md").write_text(render_markdown(blocks))
     (folder / "report.html").write_text(render_html(blocks, folder,
@@ -136,8 +216,8 @@ def paper_section(doc: dict, link: str = "compare/report.html") -> list[Block]:
     bud = doc["budget"]
     b = [Block("h2", "The paper's claims at equal effort (a fair comparison)"),
          Block("p", f"The paper's gains and weights were picked by hand.  Here each family was "
-                    f"tuned with the same budget — {bud['trials_per_family']} trials of "
-                    f"{bud['sampler']} per family — in one arena: {_arena_text(doc['arena'])}; "
+                    f"tuned with the same budget — {budget_text(bud)} — in one arena: "
+                    f"{_arena_text(doc['arena'])}; "
                     "the fixed-gain P is the ablation that shows what the fuzzy scheduling adds. "
                     f"The full comparison, with its Pareto fronts: `{link}`"
                     + ("" if bud["montecarlo_samples"] else

@@ -1,30 +1,39 @@
 """``armbench compare``: every controller family of a scenario tuned with the same budget,
-then judged at equal effort and under uncertainty.
+then judged at equal effort and under uncertainty, in the scenario's arena and in the
+ideal arena.
 
 For each controller of the scenario (a family: its type and the terms its design uses,
 :mod:`.spaces`) the same two-objective study (tracking ``IAE(e1)+IAE(e3)``, effort
-``rms_u``; TPE, the same seed and number of trials) runs in the scenario's arena: the
-same actuator limit, sample time, noise and disturbance knowledge for all.  Each
-family's best design (least tracking error among its ``ok`` trials) then runs in the
-paired Monte-Carlo over the scenario's ``[uncertainty]`` (the same drawn arms for all).
+``rms_u``; TPE) runs on several seeds (:mod:`.families`), each started from the
+controller's own design, under the same budget (:mod:`.budget`: a fixed number of trials
+or the adequacy rule) in the scenario's arena: the same actuator limit, sample time, noise
+and disturbance knowledge for all.  Each family's best design (least tracking error among
+the ``ok`` trials of all its seeds) then runs in the paired Monte-Carlo over the
+scenario's ``[uncertainty]`` (the same drawn arms for all).  The same comparison runs in
+the ideal arena (every physical term off, every controller continuous; the limit and the
+disturbance knowledge kept), and the claims (:mod:`.claims`) are judged in both.
 
-``DIR/compare.json`` holds, per family, ``best`` (``params``, ``status``, ``IAE`` and
-``ITAE`` per state, ``iae_pos``, ``peak_u``, ``rms_u``) and ``pareto`` (a list of
-``{IAE, rms_u, peak_u, params}``, ``IAE`` meaning ``IAE(e1)+IAE(e3)``), the table at
-equal effort, the robustness table and the verdicts on the paper's claims.
+``DIR/compare.json`` holds, per family, ``best``, ``default``, ``seeds``, ``at_bound`` and
+``pareto``, the table at equal effort, the robustness table, the budget's rule, the ideal
+arena's comparison and the verdicts on the paper's claims.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
 
 from ..config import ScenarioError
+from .budget import Budget, parse_trials
+from .claims import claims_text, equal_effort, paper_claims, robust_entry, with_ideal
+from .families import family_entry, tune_family
 from .scenario import Scenario, builtin_scenario
-from .tune import check_plan, make_plan, run_tune, trial_scenario, trials_frame, write_outputs
+from .tune import make_plan, trial_scenario
 
-__all__ = ["builtin_fair", "equal_effort", "paper_claims", "run_compare", "tuned_scenario"]
+__all__ = ["builtin_fair", "equal_effort", "ideal_scenario", "paper_claims", "run_compare",
+           "tuned_scenario"]
 
 #: The paper's controllers in a fair scenario, by name.
 PAPER_NAMES = ("fuzzy", "pid", "mpc")
@@ -35,6 +44,25 @@ def builtin_fair() -> Scenario:
     controller continuous (the MPCs sampled at 1 ms), saturated at 200 N*m, none knowing
     the disturbance."""
     return builtin_scenario("fair")
+
+
+def ideal_scenario(sc: Scenario) -> Scenario:
+    """``sc`` in the ideal arena: every physical term off and every controller continuous,
+    the actuator limit and the disturbance knowledge kept."""
+    ideal = getattr(sc.arena, "ideal", None)
+    arena = ideal() if callable(ideal) else dataclasses.replace(sc.arena, sample_time=0.0)
+    doc = sc.to_dict()
+    doc["arena"] = arena.to_dict()
+    return Scenario.from_dict(doc, sc.base_dir)
+
+
+def _same_runs(sc: Scenario, ideal: Scenario) -> bool:
+    """Whether the ideal arena changes nothing of ``sc``'s runs: the same controller
+    settings, and ``sc``'s arena adds no noise and no physical term."""
+    a, b = sc.to_dict(), ideal.to_dict()
+    a.pop("arena", None)
+    b.pop("arena", None)
+    return a == b and not sc.arena.noisy and not getattr(sc.arena, "physical", False)
 
 
 def tuned_scenario(sc: Scenario, summaries: dict[str, dict]) -> Scenario:
@@ -50,103 +78,7 @@ def tuned_scenario(sc: Scenario, summaries: dict[str, dict]) -> Scenario:
     return Scenario.from_dict(doc, sc.base_dir)
 
 
-def _front(s: dict) -> list[tuple[float, float]]:
-    return sorted((p["rms_u"], p["IAE"]) for p in s["pareto"])
-
-
-def at_effort(s: dict, level: float) -> float | None:
-    """The family's least ``IAE(e1)+IAE(e3)`` using no more effort than ``level``."""
-    vals = [iae for e, iae in _front(s) if e <= level * (1 + 1e-9)]
-    return min(vals) if vals else None
-
-
-def equal_effort(summaries: dict[str, dict]) -> dict:
-    """Each family's tracking at the effort of every family's best design (``levels``)."""
-    levels = sorted({s["best"]["rms_u"] for s in summaries.values() if s["best"]})
-    rows = {name: [at_effort(s, lv) for lv in levels] for name, s in summaries.items()}
-    return {"levels_rms_u": levels, "iae_pos": rows,
-            "from": [[n for n, s in summaries.items() if s["best"] and s["best"]["rms_u"] == lv]
-                     for lv in levels]}
-
-
-def _pair(summaries: dict, a: str, b: str) -> dict | None:
-    """``a`` against ``b`` under one effort budget: the larger of their best designs'
-    efforts (each family's least tracking error using no more effort than that)."""
-    sa, sb = summaries.get(a), summaries.get(b)
-    if not (sa and sb and sa["best"] and sb["best"]):
-        return None
-    lv = max(sa["best"]["rms_u"], sb["best"]["rms_u"])
-    ia, ib = at_effort(sa, lv), at_effort(sb, lv)
-    if ia is None or ib is None:
-        return {"a": a, "b": b, "rms_u": lv, "iae_a": ia, "iae_b": ib, "holds": None}
-    return {"a": a, "b": b, "rms_u": lv, "iae_a": ia, "iae_b": ib, "holds": bool(ia < ib)}
-
-
-def _robust(mc: dict | None, name: str) -> dict | None:
-    if mc is None or name not in mc["controllers"]:
-        return None
-    r = mc["controllers"][name]
-    m = r["metrics"].get("iae_pos")
-    return {"n": r["n"], "diverged": r["diverged"], "not_converged": r["not_converged"],
-            "median": None if m is None else m["median"], "q95": None if m is None else m["q95"]}
-
-
-def paper_claims(summaries: dict[str, dict], mc: dict | None) -> list[dict]:
-    """The paper's claims, judged at equal effort (tracking) and on the paired Monte-Carlo
-    (robustness), for the families named as the paper's controllers."""
-    out = []
-    for a, b, text in (("fuzzy", "pid", "the fuzzy controller tracks better than PID"),
-                       ("fuzzy", "mpc", "the fuzzy controller tracks better than MPC"),
-                       ("pid", "mpc", "PID tracks better than MPC"),
-                       ("fuzzy", "fixed_p", "fuzzy scheduling adds to a fixed gain")):
-        p = _pair(summaries, a, b)
-        if p is not None:
-            out.append({"claim": text, "kind": "equal effort", **p})
-    if mc is not None and "fuzzy" in mc["controllers"]:
-        # ranked as `armbench montecarlo` ranks: fewest divergences, then the smallest 95th
-        # percentile of IAE(e1)+IAE(e3) (not-converged samples are a numerical verdict on a
-        # sample, not a failure of the controller, and count with their metrics)
-        rob = {n: _robust(mc, n) for n in mc["controllers"]}
-        best = mc["ranking"][0]
-        out.append({"claim": "the fuzzy controller is the most robust", "kind": "Monte-Carlo",
-                    "most_robust": best, "holds": best == "fuzzy",
-                    "fuzzy_rank": mc["ranking"].index("fuzzy") + 1, "families": rob})
-    return out
-
-
-def claims_text(claims: list[dict]) -> list[str]:
-    lines = []
-    for c in claims:
-        verdict = {True: "holds", False: "fails", None: "cannot be judged"}[c["holds"]]
-        if c["kind"] == "equal effort":
-            ia = "—" if c["iae_a"] is None else f"{c['iae_a']:.4g}"
-            ib = "—" if c["iae_b"] is None else f"{c['iae_b']:.4g}"
-            lines.append(f"{c['claim']}: {verdict} at equal effort (rms_u <= {c['rms_u']:.4g} "
-                         f"N*m: {c['a']} {ia}, {c['b']} {ib})")
-        else:
-            lines.append(f"{c['claim']}: {verdict} (the paired Monte-Carlo ranks it "
-                         f"{c['fuzzy_rank']} of {len(c['families'])}, by divergences then the "
-                         f"95th percentile of IAE(e1)+IAE(e3); most robust: {c['most_robust']})")
-    return lines
-
-
-def _family(s: dict, front_max: int = 200) -> dict:
-    return {"type": s["type"], "trials": s["completed"], "statuses": s["statuses"],
-            "space": s["space"], "space_note": s["space_note"], "best": s["best"],
-            "pareto": s["pareto"][:front_max], "trial_wall_s": s["trial_wall_s"]}
-
-
-def run_compare(sc: Scenario, out: str | Path, *, trials: int = 100, samples: int = 100,
-                jobs: int = 1, client=None, seed: int = 0, figures: bool = True,
-                inputs=(), on_progress: Callable | None = None,
-                families: list[str] | None = None) -> dict:
-    """Tune every family (or those named), run the tuned designs' Monte-Carlo, write
-    ``compare.json`` and the report into ``out``; returns the document."""
-    from ..report.fair import write_report
-    from .folders import claim_output, marker_kind, write_marker
-    from .outputs import clean_json
-
-    say = on_progress or (lambda *a, **k: None)
+def _names(sc: Scenario, families: list[str] | None) -> list[str]:
     have = [c.name for c in sc.controllers]
     unknown = [f for f in families or () if f not in have]
     if unknown:
@@ -155,44 +87,123 @@ def run_compare(sc: Scenario, out: str | Path, *, trials: int = 100, samples: in
     names = [n for n in have if families is None or n in families]
     if not names:
         raise ScenarioError("--families: none of the scenario's controllers")
-    plans = {n: make_plan(sc, n, trials, "tpe", True, seed) for n in names}
+    return names
+
+
+@dataclasses.dataclass(frozen=True)
+class _Setup:
+    """What every arena's comparison shares."""
+
+    names: list[str]
+    budget: Budget
+    seeds: int
+    samples: int
+    seed: int
+    jobs: int
+    client: object
+    say: Callable
+
+
+def _arena_run(sc: Scenario, folder: Path, st: _Setup, label: str = "") -> dict:
+    """Tune every family on every seed in ``sc``'s arena, then the paired Monte-Carlo of
+    the best designs: ``sums`` (merged per family), ``frames`` (each seed's trials), ``mc``."""
+    sums, frames = {}, {}
+    for n in st.names:
+        sums[n], frames[n] = tune_family(
+            sc, n, st.budget, st.seeds, st.seed, folder / "tune" / n, jobs=st.jobs,
+            client=st.client, say=lambda m, d=None, t=None: st.say(label + m, d, t))
+    tuned = tuned_scenario(sc, sums)
+    (folder / "tuned.toml").write_text(tuned.to_toml())
+    mc = None
+    if st.samples:
+        st.say(f"{label}Monte-Carlo of the tuned designs")
+        mc = _montecarlo(tuned, folder / "montecarlo", st.samples, st.seed, st.jobs)
+    return {"sums": sums, "frames": frames, "mc": mc, "arena": sc.arena.to_dict()}
+
+
+def _section(run: dict) -> dict:
+    """One arena's comparison as ``compare.json`` holds it."""
+    mc = run["mc"]
+    return {"arena": run["arena"],
+            "families": {n: family_entry(s) for n, s in run["sums"].items()},
+            "equal_effort": equal_effort(run["sums"]),
+            "robustness": None if mc is None else {n: robust_entry(mc, n) for n in mc["controllers"]},
+            "montecarlo": mc}
+
+
+def _budget_doc(st: _Setup, runs: dict[str, dict]) -> dict:
+    rule = st.budget.rule()
+    trials = {arena: {n: [v["trials"] for v in s["seeds"]] for n, s in run["sums"].items()}
+              for arena, run in runs.items()}
+    below = sorted({n for run in runs.values() for n, s in run["sums"].items() if s["below_rule"]})
+    return {**rule, "trials_per_family": st.budget.fixed if st.budget.fixed is not None else "auto",
+            "sampler": "tpe (two objectives)", "seed": st.seed, "seeds": st.seeds,
+            "montecarlo_samples": st.samples, "trials": trials, "below_rule": below}
+
+
+def run_compare(sc: Scenario, out: str | Path, *, trials: int | str = "auto", seeds: int = 3,
+                ideal: bool = True, samples: int = 100, jobs: int = 1, client=None, seed: int = 0,
+                figures: bool = True, inputs=(), on_progress: Callable | None = None,
+                families: list[str] | None = None) -> dict:
+    """Tune every family (or those named) on ``seeds`` seeds with the budget ``trials``
+    (a number, or ``"auto"``: the adequacy rule) in the scenario's arena and (``ideal``) in
+    the ideal arena, run the tuned designs' Monte-Carlo, write ``compare.json`` and the
+    report into ``out``; returns the document."""
+    from ..report.fair import write_report
+    from .folders import claim_output, marker_kind, write_marker
+    from .outputs import clean_json
+
+    budget = parse_trials(trials)
+    if not (isinstance(seeds, int) and seeds >= 1):
+        raise ScenarioError(f"--seeds: must be an integer >= 1, got {seeds!r}")
+    names = _names(sc, families)
+    for n in names:
+        make_plan(sc, n, budget)            # a type without a search space is refused now
+    st = _Setup(names, budget, seeds, samples, seed, jobs, client,
+                on_progress or (lambda *a, **k: None))
     notes: list[str] = []
     with claim_output(out, "compare", inputs, notes) as od:
         od.mkdir(exist_ok=True)
         if marker_kind(od) is None:
             write_marker(od, "compare")
-        sums, frames = {}, {}
-        for n in names:
-            tdir = od / "tune" / n
-            tdir.mkdir(parents=True, exist_ok=True)
-            check_plan(tdir, plans[n])
-            study = run_tune(plans[n], tdir, jobs=jobs, client=client,
-                             on_trial=lambda d, t, n=n: say(f"tuning {n}", d, t))
-            sums[n] = write_outputs(study, plans[n], tdir, figures=False)
-            frames[n] = trials_frame(study, plans[n])
-        tuned = tuned_scenario(sc, sums)
-        (od / "tuned.toml").write_text(tuned.to_toml())
-        mc = None
-        if samples:
-            say("Monte-Carlo of the tuned designs")
-            mc = _montecarlo(tuned, od / "montecarlo", samples, seed, jobs)
+        runs = {"physical": _arena_run(sc, od, st)}
+        if ideal:
+            sci = ideal_scenario(sc)
+            if _same_runs(sc, sci):
+                notes.append("the ideal arena runs every design as the scenario's arena does: its "
+                             "comparison is the same")
+                runs["ideal"] = runs["physical"]
+            else:
+                (od / "ideal").mkdir(exist_ok=True)
+                runs["ideal"] = _arena_run(sci, od / "ideal", st, "ideal arena: ")
+        phys = runs["physical"]
         doc = {"armbench_kind": "compare", "scenario": sc.name, "scenario_hash": sc.hash(),
-               "arena": sc.arena.to_dict(), "budget": {"trials_per_family": trials,
-                                                       "sampler": "tpe (two objectives)",
-                                                       "seed": seed,
-                                                       "montecarlo_samples": samples},
-               "families": {n: _family(s) for n, s in sums.items()},
-               "equal_effort": equal_effort(sums),
-               "robustness": None if mc is None else
-               {n: _robust(mc, n) for n in mc["controllers"]},
-               "montecarlo": mc, "notes": list(sc.notes) + notes}
-        doc["claims"] = paper_claims(sums, mc)
-        doc["claims_text"] = claims_text(doc["claims"])
+               "budget": _budget_doc(st, runs), **_section(phys)}
+        for n, s in phys["sums"].items():
+            notes.extend(f"{n}: {line}" for line in s["start_notes"])
+        doc["notes"] = list(sc.notes) + notes
+        claims = paper_claims(phys["sums"], phys["mc"])
+        doc["ideal"] = None
+        if "ideal" in runs:
+            doc["ideal"] = _section(runs["ideal"])
+            doc["ideal"]["claims"] = paper_claims(runs["ideal"]["sums"], runs["ideal"]["mc"])
+            claims = with_ideal(claims, doc["ideal"]["claims"])
+        doc["claims"] = claims
+        doc["claims_text"] = claims_text(claims)
+        doc["claims_changing_with_arena"] = [c["claim"] for c in claims
+                                             if c.get("changes_with_arena")]
         tmp = od / ".compare.json.tmp"
         tmp.write_text(json.dumps(clean_json(doc), indent=2))
         tmp.replace(od / "compare.json")
-        write_report(od, sc, doc, frames, figures=figures)
+        write_report(od, sc, doc, _report_frames(phys), figures=figures)
     return doc
+
+
+def _report_frames(run: dict) -> dict:
+    """Per family, every seed's trials (a ``seed`` column) for the report's figures."""
+    import pandas as pd
+
+    return {n: pd.concat(fs, ignore_index=True) for n, fs in run["frames"].items()}
 
 
 def _montecarlo(sc: Scenario, folder: Path, samples: int, seed: int, jobs: int) -> dict:
