@@ -45,16 +45,23 @@ class Budget:
         """Whether ``trials`` is fewer than the rule asks of a ``dim``-parameter search."""
         return trials < self.minimum(dim)
 
-    def converged(self, values: Sequence[float], dim: int) -> bool:
+    def converged(self, values: Sequence[float], dim: int,
+                  ok: Sequence[bool] | None = None) -> bool:
         """Whether the objectives ``values`` (in trial order) satisfy the rule: at least the
-        minimum, and no improvement above ``tol`` of the best in the last ``window``."""
+        minimum, and no improvement above ``tol`` of the best in the last ``window``.  With
+        ``ok`` (whether each trial's run was ``ok``) only the ``ok`` trials count: a study
+        without one has not converged."""
         n = len(values)
         if self.fixed is not None or n < self.minimum(dim):
             return False
         before = n - math.ceil(self.window * n)
         if before <= 0:
             return False
+        if ok is not None:
+            values = [v if k else math.inf for v, k in zip(values, ok, strict=True)]
         best = min(values)
+        if not math.isfinite(best):
+            return False
         return min(values[:before]) - best <= self.tol * abs(best)
 
     def rule(self) -> dict:

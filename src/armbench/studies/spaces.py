@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from ..config import ScenarioError
 
-__all__ = ["Param", "Space", "space_for"]
+__all__ = ["Param", "Space", "arena_bandwidth", "bandwidth_design", "space_for"]
 
 #: A value within this fraction of its range (log scale for log parameters) is at a bound.
 AT_BOUND = 0.05
@@ -190,7 +190,7 @@ def _sliding_mode(table: dict, nq: int) -> Space:
     """The surface slope ``lam`` (1/s), the switching gain ``k`` (rad/s^2, which must
     dominate the model mismatch and the disturbance) and the boundary layer ``phi``
     (rad/s) per joint."""
-    ranges = (("lam", 1.0, 1.0e4), ("k", 1.0, 1.0e7), ("phi", 1.0e-3, 1.0e3))
+    ranges = (("lam", 1.0, 1.0e4), ("k", 1.0, 1.0e7), ("phi", 1.0e-3, 1.0e4))
     ps = tuple(Param(f"{n}[{j}]", lo, hi) for n, lo, hi in ranges for j in range(nq))
     design = {f"{n}[{j}]": v for n, *_ in ranges
               for j, v in enumerate(_per(table.get(n, math.nan), nq))}
@@ -277,3 +277,103 @@ def space_for(type_name: str, table: dict, n_q: int) -> Space:
         raise ScenarioError(f"controller type {type_name!r}: search_space must return a Space, "
                             f"got {type(space).__name__}")
     return space
+
+
+# --- the arena's bandwidth design ----------------------------------------------------------
+#
+# In a physical arena the loop's lag (half a sample of hold, the delay, the actuator's lag,
+# the velocity filter) bounds the bandwidth any design can use, and a search that starts
+# from a design built for a continuous loop may never find a stable one (its gains are
+# decades too high).  So each built-in family also tries, after its own design, the
+# design at the bandwidth the arena allows (:func:`arena_bandwidth`), from the plant's
+# inertia at the initial state.
+
+#: The phase the loop's lag may cost at crossover (rad); a critically damped PD loop
+#: crosses over near 2.2 wn, so ``wn = PHASE_AT_CROSSOVER / (2.2 T)``.
+PHASE_AT_CROSSOVER = 0.3
+
+
+def arena_bandwidth(arena) -> float | None:
+    """The natural frequency (rad/s) a critically damped loop can have in ``arena``:
+    ``PHASE_AT_CROSSOVER / (2.2 T)`` with ``T`` the loop's lag (``Ts (delay + 1/2)``, the
+    actuator's time constant, and the velocity filter's ``1 / (2 pi fc)`` where the velocity
+    is differenced); ``None`` in an arena without physical terms."""
+    if not getattr(arena, "physical", False):
+        return None
+    lag = (arena.sample_time or 0.0) * (arena.delay + 0.5) + (arena.actuator_tau or 0.0)
+    if arena.velocity == "difference" and arena.velocity_cutoff:
+        lag += 1.0 / (2.0 * math.pi * arena.velocity_cutoff)
+    return PHASE_AT_CROSSOVER / (2.2 * lag) if lag > 0 else None
+
+
+def _inertia(arm, x0) -> list[float] | None:
+    """The diagonal of the plant's inertia matrix at the initial state (``None``: the
+    plant gives none)."""
+    import numpy as np
+
+    mm = getattr(arm, "mass_matrix", None)
+    if mm is None:
+        return None
+    q = np.asarray(x0, dtype=float)[0::2]
+    try:
+        m = np.asarray(mm(q[1]) if len(q) == 2 and arm.__class__.__name__ == "TwoLinkArm"
+                       else mm(q), dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return [float(v) for v in np.diag(m)] if m.ndim == 2 else None
+
+
+def _bw_pid(space: Space, j: list[float], wn: float) -> dict:
+    names = {p.name for p in space.params}
+    out = {}
+    for i, ji in enumerate(j):
+        kp = ji * wn * wn
+        vals = {"kp": kp, "kd": 2.0 * ji * wn, "ki": kp * wn / 10.0}
+        out.update({f"joint{i + 1}.{k}": v for k, v in vals.items()
+                    if f"joint{i + 1}.{k}" in names})
+    return out
+
+
+def _bw_fuzzy(space: Space, j: list[float], wn: float) -> dict | None:
+    if space.design is None or len(j) != 2:
+        return None
+    return {**space.design, "k1_centre": j[0] * wn * wn, "k3_centre": j[1] * wn * wn}
+
+
+def _bw_ct(space: Space, j: list[float], wn: float) -> dict:
+    return {**{f"wn[{i}]": wn for i in range(len(j))}, **{f"zeta[{i}]": 1.0 for i in range(len(j))}}
+
+
+def _bw_sliding(space: Space, j: list[float], wn: float) -> dict:
+    # inside the boundary layer the law is linear, u'' = -(k / phi) (e' + lam e): a
+    # critically damped loop at wn has k / phi = 2 wn and lam = wn / 2; the switching gain
+    # stays the hand design's, above the mismatch it must dominate
+    k = SLIDING_HAND["k"]
+    n = len(j)
+    return {**{f"lam[{i}]": wn / 2.0 for i in range(n)}, **{f"k[{i}]": k for i in range(n)},
+            **{f"phi[{i}]": k / (2.0 * wn) for i in range(n)}}
+
+
+_BANDWIDTH = {
+    "armbench.controllers.pid:PID": _bw_pid,
+    "armbench.controllers.fuzzy.controller:FuzzyGainScheduler": _bw_fuzzy,
+    "armbench.controllers.computed_torque:ComputedTorque": _bw_ct,
+    "armbench.controllers.sliding_mode:SlidingMode": _bw_sliding,
+}
+
+
+def bandwidth_design(type_name: str, space: Space, arena, arm, x0) -> dict | None:
+    """The built-in family's design at the arena's bandwidth (:func:`arena_bandwidth`),
+    as a point of ``space``; ``None`` where the arena has no physical term, the type is
+    not a built-in one with such a design, or the plant gives no inertia."""
+    from ..registry import controller_type
+
+    wn = arena_bandwidth(arena)
+    if wn is None:
+        return None
+    cls = controller_type("type", type_name)
+    make = _BANDWIDTH.get(f"{cls.__module__}:{cls.__qualname__}")
+    j = _inertia(arm, x0)
+    if make is None or j is None:
+        return None
+    return make(space, j, wn)

@@ -34,7 +34,7 @@ from ..results import Status
 from .budget import Budget
 from .pareto import pareto_front
 from .scenario import Scenario
-from .spaces import Space, space_for
+from .spaces import Space, bandwidth_design, space_for
 from .tune_results import summary, trials_frame
 
 __all__ = ["TunePlan", "evaluate", "make_plan", "objective", "pareto_front", "run_tune",
@@ -65,9 +65,18 @@ class TunePlan:
     stop: Budget | None = None
 
     def space(self) -> Space:
+        """The type's space; in a physical arena, with the design at the arena's bandwidth
+        (:func:`.spaces.bandwidth_design`) among the points tried first."""
+        import dataclasses
+
         sc = Scenario.from_dict(self.scenario)
         table = _table(self.scenario, self.controller)
-        return space_for(self.type_name, table, sc.plant.build().n_q)
+        arm = sc.plant.build()
+        space = space_for(self.type_name, table, arm.n_q)
+        bw = bandwidth_design(self.type_name, space, sc.arena, arm, sc.x0)
+        if bw is not None:
+            space = dataclasses.replace(space, extra=space.extra + (bw,))
+        return space
 
     def key(self) -> dict:
         space = self.space()
@@ -221,12 +230,15 @@ def open_study(plan: TunePlan, out: Path):
     return study
 
 
-def _completed(study) -> list[float]:
-    """The first objective of each completed trial, in trial order."""
+def _completed(study) -> tuple[list[float], list[bool]]:
+    """The first objective of each completed trial, in trial order, and whether its run
+    was ``ok``."""
     from optuna.trial import TrialState
 
-    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    return [t.values[0] for t in sorted(done, key=lambda t: t.number)]
+    done = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)),
+                  key=lambda t: t.number)
+    return ([t.values[0] for t in done],
+            [t.user_attrs.get("status") == Status.OK.value for t in done])
 
 
 def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
@@ -243,11 +255,11 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
     on the trials told: once it holds no trial is asked, and those already asked finish."""
     study = open_study(plan, out)
     space = plan.space()
-    history = _completed(study)
+    history, oks = _completed(study)
     dim = len(space.params)
     todo = plan.trials - len(history)
     done = plan.trials - max(todo, 0)
-    stopped = plan.stop is not None and plan.stop.converged(history, dim)
+    stopped = plan.stop is not None and plan.stop.converged(history, dim, oks)
     if on_trial:
         on_trial(done, plan.trials)
     if todo <= 0 or stopped:
@@ -277,7 +289,8 @@ def run_tune(plan: TunePlan, out: Path, *, jobs: int = 1, client=None,
         study.tell(trial, values)
         told += 1
         history.append(values[0])
-        stopped = stopped or (plan.stop is not None and plan.stop.converged(history, dim))
+        oks.append(res["status"] == Status.OK.value)
+        stopped = stopped or (plan.stop is not None and plan.stop.converged(history, dim, oks))
 
     try:
         while (len(order) < todo and not stopped) or running:
