@@ -13,7 +13,7 @@ PAPER_FAMILIES = ("fuzzy", "fixed_p", "pid", "mpc")
 PAPER_COMPARE_JOBS = 2
 
 
-def _warm_paper(sc, samples: int, trials: int, prog, task, early: dict, loaded=None) -> None:
+def _warm_paper(sc, samples: int, trials: bool, prog, task, early: dict, loaded=None) -> None:
     """Compile the kernels of every run of the paper study first, on every core; the runs
     of a controller whose kernels are compiled start meanwhile, their results in
     ``early`` (by job key); ``loaded(label)`` once a controller's kernels are loaded here."""
@@ -58,8 +58,10 @@ def _fuzzy_ahead(sc, report, kept: dict):
     return loaded
 
 
-def _paper_compare(trials: int, seed: int, prog, task):
-    """The fair comparison on the paper's families, in a temporary folder."""
+def _paper_compare(budget, seeds: int, seed: int, prog, task):
+    """The fair comparison on the paper's families (``budget``: a :class:`.studies.budget.
+    Budget`; ``seeds`` studies each), in its physical arena and the ideal one, in a
+    temporary folder."""
     import tempfile
 
     from .studies.fair import builtin_fair, run_compare
@@ -70,7 +72,8 @@ def _paper_compare(trials: int, seed: int, prog, task):
         prog.update(task, description=f"fair comparison: {msg}"
                     + (f" ({done}/{total})" if total else ""))
 
-    doc = run_compare(builtin_fair(), tmp / "compare", trials=trials, samples=0,
-                      jobs=PAPER_COMPARE_JOBS,
-                      seed=seed, figures=True, families=list(PAPER_FAMILIES), on_progress=tick)
+    doc = run_compare(builtin_fair(), tmp / "compare",
+                      trials=budget.fixed if budget.fixed is not None else "auto", seeds=seeds,
+                      samples=0, jobs=PAPER_COMPARE_JOBS, seed=seed, figures=True,
+                      families=list(PAPER_FAMILIES), on_progress=tick)
     return doc, tmp / "compare"

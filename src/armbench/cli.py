@@ -110,9 +110,14 @@ def paper(
     robustness_samples: Annotated[int, typer.Option(
         help="Paired Monte-Carlo samples behind Table IV's robustness (0 to skip).", min=0,
         max=10000)] = 200,
-    compare_trials: Annotated[int, typer.Option(
-        help="Trials per family of the fair comparison of the paper's controllers (the "
-             "built-in fair scenario; 0 to skip).", min=0, max=10000)] = 10,
+    compare_trials: Annotated[str, typer.Option(
+        help="Trials per seed of each family of the fair comparison of the paper's "
+             "controllers (the built-in fair scenario, in its physical arena and the ideal "
+             "one): 'auto' (the adequacy rule), a fixed number (below the rule: no verdicts), "
+             "or 0 to skip.")] = "auto",
+    compare_seeds: Annotated[int, typer.Option(
+        help="Independent tuning studies (seeds) per family of the fair comparison; claims "
+             "need at least 3.", min=1, max=100)] = 3,
     seed: Annotated[int, typer.Option(help="Seed of the perturbed arms (an integer >= 0).",
                                       min=0)] = 0,
     figures: Annotated[bool, typer.Option(help="Write the figures.")] = True,
@@ -126,6 +131,10 @@ def paper(
     from .studies.paper import progress_total, run_paper_study
     from .studies.scenario import builtin_scenario, load_scenario
 
+    from .studies.budget import parse_trials
+
+    budget = None if compare_trials.strip() == "0" else parse_trials(compare_trials,
+                                                                       "--compare-trials")
     sc = builtin_scenario("paper") if scenario is None else load_scenario(scenario)
     if sc.t_final < 1.0:
         raise UserError(f"--scenario: the paper study needs t_final >= 1 s, got {sc.t_final:g}")
@@ -146,12 +155,12 @@ def paper(
 
                 early: dict = {}
                 kept: dict = {}         # the fuzzy figures' values, computed once loaded
-                _warm_paper(sc, robustness_samples, compare_trials, prog, task, early,
+                _warm_paper(sc, robustness_samples, budget is not None, prog, task, early,
                             loaded=_fuzzy_ahead(sc, report, kept) if figures else None)
                 st = run_paper_study(sc, robustness_samples=robustness_samples, seed=seed,
                                      on_step=tick, done=early)
-                fair = (_paper_compare(compare_trials, seed, prog, task) if compare_trials
-                        else None)
+                fair = (_paper_compare(budget, compare_seeds, seed, prog, task)
+                        if budget is not None else None)
                 prog.update(task, description="writing figures and report")
                 try:
                     fz = paper_fuzzy(st) if figures else None

@@ -119,7 +119,7 @@ def _pid(table: dict, nq: int) -> Space:
     joints = [table.get(f"joint{j + 1}", {}) for j in range(nq)]
     uses_i = any(g.get("ki", 0.0) != 0.0 for g in joints)
     uses_d = any(g.get("kd", 0.0) != 0.0 for g in joints)
-    ranges = {"kp": (1.0, 1.0e5), "ki": (1.0e-2, 1.0e5), "kd": (1.0e-2, 1.0e3)}
+    ranges = {"kp": (1.0e-2, 1.0e5), "ki": (1.0e-2, 1.0e5), "kd": (1.0e-2, 1.0e3)}
     terms = ["kp"] + ["ki"] * uses_i + ["kd"] * uses_d
     ps = tuple(Param(f"joint{j + 1}.{k}", *ranges[k]) for j in range(nq) for k in terms)
     design = {f"joint{j + 1}.{k}": float(g.get(k, math.nan)) for j, g in enumerate(joints)
