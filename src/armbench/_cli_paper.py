@@ -30,9 +30,11 @@ def _warm_paper(sc, samples: int, trials: bool, prog, task, early: dict, loaded=
         items += items_for(table, [c.name for c in table.controllers if c.type != "mpc"],
                            "Monte-Carlo batches: ", arms=LANE_MIN_ARMS)
     if trials:
-        from .studies.fair import builtin_fair
+        from .studies.fair import builtin_fair, ideal_scenario
 
         items += items_for(builtin_fair(), PAPER_FAMILIES, "fair comparison ")
+        items += items_for(ideal_scenario(builtin_fair()), PAPER_FAMILIES,
+                           "fair comparison, ideal arena ")
     from .studies.paper import paper_follow, warm_forensics
 
     warm(items, on_progress=lambda d, n, w: prog.update(task, description=f"{w} ({d}/{n})"),
