@@ -110,10 +110,13 @@ def _roles_blocks(st: PaperStudy) -> list[Block]:
 def build_blocks(st: PaperStudy, figure_dir: str = "figures",
                  figures: list[str] | None = None,
                  comparison_figures: list[tuple[str, str]] | None = None,
-                 comparison_note: str | None = None) -> list[Block]:
+                 comparison_note: str | None = None,
+                 compare: dict | None = None) -> list[Block]:
     """The report; ``figures``: the paper figure stems written (``None``: all of them),
     ``comparison_figures``: those of the comparison section (``None``: none written),
-    ``comparison_note``: which of its figures are the paper's (none: it drew them all)."""
+    ``comparison_note``: which of its figures are the paper's (none: it drew them all);
+    ``compare``: the fair comparison's document, whose arena-tuned designs answer the
+    paper's claims first."""
     sc = st.scenario
     roles = tuple(st.roles)
     B: list[Block] = []
@@ -122,7 +125,7 @@ def build_blocks(st: PaperStudy, figure_dir: str = "figures",
     B.append(Block("p", f"armbench {__version__} · scenario `{sc.name}` · hash "
                         f"`{sc.hash()}` · T = {sc.t_final:g} s"))
     B.append(Block("h2", "What was reproduced and what was not"))
-    B.append(Block("list", reproduced_lines(st)))
+    B.append(Block("list", reproduced_lines(st, compare)))
     B.append(Block("p", "Status of the main runs:"))
     B.append(Block("list", [_status_line(n, r) for n, r in st.main.items()]))
     B += _roles_blocks(st)
@@ -146,7 +149,11 @@ def _paper_tables(st: PaperStudy) -> list[Block]:
     B.append(Block("table", (head, body)))
     B.append(Block("p", "The paper's numbers are shown as a reference; ours are measured. "
                         "Ratio = ours / paper."))
-    B.append(Block("h2", "The paper's claims from Table III"))
+    B.append(Block("h2", "The paper's claims from Table III: the paper-like designs"))
+    B.append(Block("p", "These verdicts are for the paper-like designs (the paper's gains and "
+                        "our MPC at its defaults, continuous and noise-free); the paper's claims "
+                        "are answered by the arena-tuned designs of the fair comparison (its "
+                        "section below, and the summary above)."))
     B.append(Block("table", (["claim", "verdict", "evidence"],
                              [[v["claim"], v["verdict"], v["evidence"]]
                               for v in table3_verdicts(st)])))

@@ -47,8 +47,54 @@ def _claims(st: PaperStudy) -> list[str]:
     for v in table3_verdicts(st):
         word = {"holds": "**holds**", "does not hold": "**does not hold**"}.get(v["verdict"],
                                                                              v["verdict"])
-        out.append(f"Claim \"{v['claim']}\": {word} ({v['evidence']})")
+        out.append(f"Claim \"{v['claim']}\", paper-like designs (the paper's gains, our MPC at "
+                   f"its defaults): {word} ({v['evidence']})")
     return out
+
+
+def _tuned_claims(doc: dict | None) -> list[str]:
+    """The paper's claims answered by the arena-tuned designs of the fair comparison."""
+    if not doc:
+        return []
+    where = "the physical arena" if (doc.get("arena") or {}).get("preset") == "physical" else \
+        "the comparison's arena"
+    return [f"Arena-tuned designs ({where}, the fair comparison): {line}"
+            for line in doc.get("claims_text") or []]
+
+
+#: The fuzzy scheduler is "nearly a fixed gain" where each scheduled gain's range over the
+#: main run is below this fraction of its mean.
+BARELY_MOVES = 0.1
+
+
+def gain_motion(st: PaperStudy) -> dict | None:
+    """How far the fuzzy scheduler's gains move over the main run: per gain its min, max,
+    mean and relative range ``(max - min) / mean``; ``barely``: every range below
+    :data:`BARELY_MOVES`."""
+    r = st.main.get(st.roles.get("fuzzy", ""))
+    if r is None or not r.signals or "K1" not in r.signals:
+        return None
+    out = {}
+    for k in ("K1", "K3"):
+        x = np.asarray(r.signals.get(k, ()), dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size == 0 or not abs(x.mean()) > 0:
+            return None
+        out[k] = {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean()),
+                  "relative_range": float((x.max() - x.min()) / abs(x.mean()))}
+    return {"gains": out, "barely": all(g["relative_range"] < BARELY_MOVES for g in out.values())}
+
+
+def _gains(st: PaperStudy) -> list[str]:
+    g = gain_motion(st)
+    if g is None:
+        return []
+    parts = ", ".join(f"{k} {v['min']:.4g} to {v['max']:.4g} N*m/rad ({v['relative_range']:.1%} "
+                      "of its mean)" for k, v in g["gains"].items())
+    if g["barely"]:
+        return [f"The fuzzy scheduler's gains barely move over the main run ({parts}): it is "
+                "then nearly a fixed gain, and what it adds over one is small"]
+    return [f"The fuzzy scheduler's gains over the main run: {parts}"]
 
 
 def _table4(st: PaperStudy) -> list[str]:
@@ -74,17 +120,16 @@ def _runs(k: int) -> str:
 
 
 def _robustness(st: PaperStudy) -> list[str]:
+    from .robustness import robustness_ranking
+
     mc = st.robustness or {}
-    ctrls = mc.get("controllers") or {}
+    rk = robustness_ranking(st)
     parts = []
-    for n in st.roles:
-        r = ctrls.get(st.roles[n])
-        if not r or "fractions" not in r:
-            continue
-        d = r["fractions"]["diverged"]
-        w = d["wilson95"]
-        parts.append(f"{st.label(n)} diverged on {d['fraction']:.1%} [{w[0]:.1%}, {w[1]:.1%}] "
-                     f"(90th percentile of IAE(e1)+IAE(e3) {r['iae_pos_q90']['value']:.3g})")
+    for n, d in rk["degradation"].items():
+        q = d["ratio_q90"]
+        parts.append(f"{st.label(n)} {rk['labels'][n]} (IAE ratio to nominal: 90th percentile "
+                     f"{q['value']:.4g} [{q['ci95'][0]:.4g}, {q['ci95'][1]:.4g}]; "
+                     f"{d['diverged']} diverged, {d['not_converged']} not converged, apart)")
     if not parts:
         return []
     pl = mc.get("plan") or {}
@@ -93,10 +138,10 @@ def _robustness(st: PaperStudy) -> list[str]:
              "halving" for n in st.roles
              if any(x.startswith(f"{st.roles[n]}: the nominal run does not converge")
                     for x in pl.get("notes") or ())]
-    return [f"Robustness, paired Monte-Carlo of {mc['n_samples']} perturbed arms: "
-            + "; ".join(parts) + f"; {_runs(mc.get('status_changes_with_step', 0))} "
-            "diverged at one of the two steps only (counted not converged)"
-            + "".join(f"; {x}" for x in loose)]
+    return [f"Robustness as degradation, paired Monte-Carlo of {mc['n_samples']} perturbed arms "
+            "(grades from intervals: overlapping ones share a grade): " + "; ".join(parts)
+            + f"; {_runs(mc.get('status_changes_with_step', 0))} diverged at one of the two "
+            "steps only (counted not converged)" + "".join(f"; {x}" for x in loose)]
 
 
 def _not_reproduced(st: PaperStudy) -> list[str]:
@@ -141,8 +186,11 @@ def _not_reproduced(st: PaperStudy) -> list[str]:
     return out
 
 
-def reproduced_lines(st: PaperStudy) -> list[str]:
-    """The headline list: claims, magnitudes, Table IV, robustness, what was not reproduced."""
+def reproduced_lines(st: PaperStudy, compare: dict | None = None) -> list[str]:
+    """The headline list: the paper's claims (answered by the arena-tuned designs of the
+    fair comparison ``compare`` where it ran, then by the paper-like designs), magnitudes,
+    Table IV, robustness, the scheduler's gains, what was not reproduced."""
     if not st.roles:
         return _not_reproduced(st)
-    return _claims(st) + _magnitudes(st) + _table4(st) + _robustness(st) + _not_reproduced(st)
+    return (_tuned_claims(compare) + _claims(st) + _magnitudes(st) + _table4(st)
+            + _robustness(st) + _gains(st) + _not_reproduced(st))

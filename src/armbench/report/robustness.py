@@ -51,47 +51,98 @@ def robustness_definition(st: PaperStudy, short: bool = False) -> str:
     n = (st.robustness or {}).get("n_samples")
     if not n:
         return "paired Monte-Carlo over the scenario's uncertainty (not run: 0 samples)"
+    rule = ("degradation: per paired sample, its IAE(e1)+IAE(e3) over the nominal run's (the "
+            "ratio; also the difference), a diverged sample counting as +inf and a not-converged "
+            "one reported apart; graded by the 95 % interval of the ratio's 90th percentile: "
+            "controllers whose intervals overlap share a grade")
     if short:
-        return (f"paired Monte-Carlo, {n} perturbed arms (see Robustness below); a sample is "
-                "diverged only if it diverges at its step and at the check step; ranked by the "
-                "fraction diverged, then by the 90th percentile of IAE(e1)+IAE(e3) over every "
-                "sample (diverged = +inf): first = high; 95 % intervals")
+        return f"paired Monte-Carlo, {n} perturbed arms (see Robustness below); {rule}"
     return (f"paired Monte-Carlo, {n} samples (seed {st.robustness['plan']['seed']}) over "
             f"{_uncertainty_words(st)}; every controller sees the same samples, each run at "
             "its step and at a check step and counted diverged only if it diverges at both. "
-            "Ranked by the fraction diverged, then by the 90th percentile of IAE(e1)+IAE(e3) "
-            "over every sample (a diverged one counting as +inf): first = high. Intervals: "
-            "95 %, Wilson for fractions, order statistics for percentiles")
+            f"Robustness is {rule}; a grade needs at least {MIN_OK:.0%} of the samples "
+            "converged. Intervals: 95 %, Wilson for fractions, order statistics for percentiles")
+
+
+#: The share of a controller's samples that must be ``ok`` (bounded and converged at both
+#: steps) for its degradation to be graded; below it the grade is undecided.
+MIN_OK = 0.5
+
+
+def degradation(st: PaperStudy, role: str) -> dict | None:
+    """The role's degradation under uncertainty, per paired sample against its nominal run:
+    ``ratio`` (perturbed / nominal IAE(e1)+IAE(e3)) and ``difference`` (perturbed minus
+    nominal), median and 90th percentile with 95 % intervals, over the ``ok`` samples and
+    the diverged ones (+inf); the not-converged ones counted apart."""
+    from ..studies.mc_stats import quantile_ci, wilson
+
+    name = st.roles.get(role, "")
+    per = ((st.robustness or {}).get("samples") or {}).get(name)
+    nominal = (st.features.get(name) or {}).get("iae_pos")
+    if per is None or nominal is None or not nominal > 0:
+        return None
+    vals, stats = per["iae_pos"], per["status"]
+    ok = [float(v) for v, s in zip(vals, stats, strict=True) if s == "ok" and v is not None]
+    n_div = sum(s == "diverged" for s in stats)
+    n_nc = sum(s == "not_converged" for s in stats)
+    ratio = [v / nominal for v in ok] + [math.inf] * n_div
+    diff = [v - nominal for v in ok] + [math.inf] * n_div
+    n = len(stats)
+    return {"nominal": float(nominal), "n": n, "ok": len(ok), "diverged": n_div,
+            "not_converged": n_nc, "diverged_wilson95": list(wilson(n_div, n)),
+            "ratio_median": quantile_ci(ratio, 0.5), "ratio_q90": quantile_ci(ratio, 0.9),
+            "difference_median": quantile_ci(diff, 0.5), "difference_q90": quantile_ci(diff, 0.9),
+            "graded": n > 0 and len(ok) + n_div >= MIN_OK * n}
+
+
+def interval_grades(intervals: dict[str, tuple[float, float, float]],
+                    labels=LABELS) -> tuple[dict[str, str], list[str]]:
+    """Grades from ``{name: (value, lo, hi)}`` (smaller is better): in order of value, a
+    name starts a new grade only where its interval lies wholly above the interval of the
+    first name of the current grade; names whose intervals overlap share it.  Returns the
+    labels and the order."""
+    order = sorted(intervals, key=lambda k: intervals[k][0])
+    out, level, head = {}, 0, None
+    for k in order:
+        if head is not None and intervals[k][1] > intervals[head][2]:
+            level, head = level + 1, k
+        elif head is None:
+            head = k
+        out[k] = labels[min(level, len(labels) - 1)]
+    return out, order
 
 
 def robustness_ranking(st: PaperStudy) -> dict:
-    """``{"values": {role: text}, "labels": {role: label}, "order": [role], "separated":
-    [(a, b, bool)]}``: ``separated`` says, for each pair adjacent in the order, whether
-    the better one is ahead at 95 % (Wilson intervals of the diverged fraction, or else
-    the intervals of the 90th percentile, do not overlap)."""
-    values, key = {}, {}
+    """``{"values": {role: text}, "labels": {role: grade}, "order": [role], "separated":
+    [(a, b, bool)], "degradation": {role: dict}}``: graded by degradation
+    (:func:`degradation`; the interval of the ratio's 90th percentile), roles whose
+    intervals overlap sharing a grade; ``separated`` says, for each pair adjacent in the
+    order, whether their intervals are apart."""
+    values, iv, deg = {}, {}, {}
+    labels: dict[str, str] = {}
     for n in st.roles:
         r = _mc(st, n)
-        if r is None or "fractions" not in r:
+        d = degradation(st, n)
+        if r is None or "fractions" not in r or d is None:
             values[n] = "n/a (Monte-Carlo not run)"
             continue
-        f = r["fractions"]
-        values[n] = (f"ok {_frac(f, 'ok')}, not converged {_frac(f, 'not_converged')}, "
-                     f"diverged {_frac(f, 'diverged')} of {r['n']}; IAE(e1)+IAE(e3) median "
-                     f"{_ci(r['iae_pos_median'])}, 90th percentile {_ci(r['iae_pos_q90'])}; "
-                     f"{r.get('status_changes_with_step', 0)} diverged at one step only")
-        key[n] = (f["diverged"]["fraction"], r["iae_pos_q90"]["value"])
-    order = sorted(key, key=key.get)
-    labels = {n: LABELS[min(i, len(LABELS) - 1)] for i, n in enumerate(order)}
+        deg[n] = d
+        q = d["ratio_q90"]
+        values[n] = (f"IAE ratio perturbed / nominal ({_f(d['nominal'])}): median "
+                     f"{_ci(d['ratio_median'])}, 90th percentile {_ci(q)}; difference median "
+                     f"{_ci(d['difference_median'])}; ok {d['ok']}, diverged {d['diverged']}, "
+                     f"not converged {d['not_converged']} (apart) of {d['n']}")
+        if d["graded"]:
+            iv[n] = (q["value"], q["ci95"][0], q["ci95"][1])
+        else:
+            labels[n] = (f"undecided ({d['not_converged']} of {d['n']} samples not converged)")
+    graded, order = interval_grades(iv)
+    labels.update(graded)
     for n in st.roles:
         labels.setdefault(n, "n/a")
-    sep = []
-    for a, b in zip(order, order[1:], strict=False):
-        ra, rb = _mc(st, a), _mc(st, b)
-        wa, wb = ra["fractions"]["diverged"]["wilson95"], rb["fractions"]["diverged"]["wilson95"]
-        qa, qb = ra["iae_pos_q90"]["ci95"], rb["iae_pos_q90"]["ci95"]
-        sep.append((a, b, wa[1] < wb[0] or qa[1] < qb[0]))
-    return {"values": values, "labels": labels, "order": order, "separated": sep}
+    sep = [(a, b, iv[b][1] > iv[a][2]) for a, b in zip(order, order[1:], strict=False)]
+    return {"values": values, "labels": labels, "order": order, "separated": sep,
+            "degradation": deg}
 
 
 def robustness_blocks(st: PaperStudy) -> list[Block]:
@@ -123,10 +174,22 @@ def robustness_blocks(st: PaperStudy) -> list[Block]:
                               "diverged at one step only", "IAE(e1)+IAE(e3) median [95 % CI]",
                               "90th percentile [95 % CI]", "step / check step"], body)))
     rk = robustness_ranking(st)
-    lines = [f"ranking (most robust first): {', '.join(L(n) for n in rk['order'])}"]
+    rows = []
+    for n, d in rk["degradation"].items():
+        rows.append([L(n), _f(d["nominal"]), _ci(d["ratio_median"]), _ci(d["ratio_q90"]),
+                     _ci(d["difference_median"]), f"{d['ok']} / {d['diverged']} / "
+                     f"{d['not_converged']}", rk["labels"][n]])
+    B.append(Block("p", "Degradation, per paired sample against the controller's own nominal "
+                        "run (a diverged sample +inf; not-converged samples reported apart, "
+                        "never mixed in). The grade comes from the interval of the ratio's "
+                        "90th percentile: controllers whose intervals overlap share a grade."))
+    B.append(Block("table", (["controller", "nominal IAE(e1)+IAE(e3)", "ratio median [95 % CI]",
+                              "ratio 90th percentile [95 % CI]", "difference median [95 % CI]",
+                              "ok / diverged / not converged", "grade"], rows)))
+    lines = [f"order by degradation (least first): {', '.join(L(n) for n in rk['order'])}"]
     for a, b, ok in rk["separated"]:
         lines.append(f"{L(a)} ahead of {L(b)}: " + ("separated at 95 %" if ok else
-                     "not separated at 95 % (the intervals overlap)"))
+                     "not separated at 95 % (the intervals overlap: one grade)"))
     lines.append(f"samples whose divergence depends on the step (diverged at one of the two "
                  f"steps only, counted not converged): {mc.get('status_changes_with_step', 0)} "
                  "controller runs in all")

@@ -189,7 +189,8 @@ def write_paper_outputs(st: PaperStudy, out: str | Path, *, figures: bool = True
             _EARLY.clear()
             series()
         blocks = build_blocks(st, figures=written, comparison_figures=compared,
-                              comparison_note=note)
+                              comparison_note=note,
+                              compare=None if compare is None else compare[0])
         if compare is not None:
             import shutil
 
