@@ -1,9 +1,9 @@
 """How many trials a tuning study runs: a fixed number, or the adequacy rule.
 
 The rule scales the budget with the search's dimension and stops on convergence: at
-least ``max(floor, per_dim * dim)`` trials, at most ``cap``, and it stops once no trial in
-the last ``window`` (a fraction) of the trials improved the best objective by more than
-``tol`` of it.  A fixed budget below the rule's minimum is reported as such: claims resting
+least ``max(floor, per_dim * dim)`` trials, at most ``cap``, and it stops once at least
+``min_ok`` trials ran ``ok`` and no trial in the last ``window`` (a fraction) of the trials
+improved the best ``ok`` objective by more than ``tol`` of it.  A fixed budget below the rule's minimum is reported as such: claims resting
 on it are undecided.
 """
 
@@ -28,6 +28,7 @@ class Budget:
     cap: int = 200
     window: float = 0.4
     tol: float = 0.01
+    min_ok: int = 5
 
     @property
     def adaptive(self) -> bool:
@@ -50,7 +51,7 @@ class Budget:
         """Whether the objectives ``values`` (in trial order) satisfy the rule: at least the
         minimum, and no improvement above ``tol`` of the best in the last ``window``.  With
         ``ok`` (whether each trial's run was ``ok``) only the ``ok`` trials count: a study
-        without one has not converged."""
+        with fewer than ``min_ok`` of them has not converged."""
         n = len(values)
         if self.fixed is not None or n < self.minimum(dim):
             return False
@@ -58,6 +59,8 @@ class Budget:
         if before <= 0:
             return False
         if ok is not None:
+            if sum(ok) < self.min_ok:
+                return False
             values = [v if k else math.inf for v, k in zip(values, ok, strict=True)]
         best = min(values)
         if not math.isfinite(best):
@@ -67,10 +70,11 @@ class Budget:
     def rule(self) -> dict:
         """The rule and its numbers, for ``compare.json``."""
         text = (f"at least max({self.floor}, {self.per_dim} x dimension) trials, at most "
-                f"{self.cap}; stop once the last {self.window:.0%} of the trials improved the best "
-                f"objective by no more than {self.tol:.0%} of it")
+                f"{self.cap}; stop once at least {self.min_ok} trials are ok and the last "
+                f"{self.window:.0%} of the trials improved the best ok objective by no more than "
+                f"{self.tol:.0%} of it")
         out = {"floor": self.floor, "per_dim": self.per_dim, "cap": self.cap,
-               "window": self.window, "tol": self.tol, "text": text}
+               "window": self.window, "tol": self.tol, "min_ok": self.min_ok, "text": text}
         if self.fixed is not None:
             return {"rule": "fixed", "trials": self.fixed, "adequacy": out}
         return {"rule": "adaptive", **out}
