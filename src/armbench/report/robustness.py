@@ -117,7 +117,7 @@ def robustness_ranking(st: PaperStudy) -> dict:
     [(a, b, bool)], "degradation": {role: dict}}``: graded by degradation
     (:func:`degradation`; the interval of the ratio's 90th percentile), roles whose
     intervals overlap sharing a grade; ``separated`` says, for each pair adjacent in the
-    order, whether their intervals are apart."""
+    order, whether they have different grades."""
     values, iv, deg = {}, {}, {}
     labels: dict[str, str] = {}
     for n in st.roles:
@@ -140,7 +140,7 @@ def robustness_ranking(st: PaperStudy) -> dict:
     labels.update(graded)
     for n in st.roles:
         labels.setdefault(n, "n/a")
-    sep = [(a, b, iv[b][1] > iv[a][2]) for a, b in zip(order, order[1:], strict=False)]
+    sep = [(a, b, graded[a] != graded[b]) for a, b in zip(order, order[1:], strict=False)]
     return {"values": values, "labels": labels, "order": order, "separated": sep,
             "degradation": deg}
 
@@ -188,8 +188,9 @@ def robustness_blocks(st: PaperStudy) -> list[Block]:
                               "ok / diverged / not converged", "grade"], rows)))
     lines = [f"order by degradation (least first): {', '.join(L(n) for n in rk['order'])}"]
     for a, b, ok in rk["separated"]:
-        lines.append(f"{L(a)} ahead of {L(b)}: " + ("separated at 95 %" if ok else
-                     "not separated at 95 % (the intervals overlap: one grade)"))
+        lines.append(f"{L(a)} ahead of {L(b)}: " + (
+            "a grade apart (its interval lies wholly above its grade's first at 95 %)" if ok
+            else "one grade (its interval overlaps its grade's first at 95 %)"))
     lines.append(f"samples whose divergence depends on the step (diverged at one of the two "
                  f"steps only, counted not converged): {mc.get('status_changes_with_step', 0)} "
                  "controller runs in all")

@@ -109,6 +109,8 @@ def robust_verdict(rob: dict[str, dict], who: str = "fuzzy") -> tuple[str, dict]
     family, ``fails`` where one is better than it, else ``undecided``; and each pair's
     outcome."""
     against = {n: _beats(rob[who], r) for n, r in rob.items() if n != who}
+    if not against:
+        return "undecided", against          # nothing to be more robust than
     if any(v == "worse" for v in against.values()):
         return "fails", against
     if all(v == "better" for v in against.values()):
