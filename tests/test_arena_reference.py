@@ -10,11 +10,11 @@ PD law on the measured velocity, written here as a compiled law.
 import math
 from dataclasses import dataclass
 
-import arena_reference as ar
 import numpy as np
 import pytest
 from numba import njit
 
+import arena_reference as ar
 import armbench as ab
 from armbench.config import setting
 from armbench.registry import register_controller

@@ -11,14 +11,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 from armbench.config import ScenarioError
 from armbench.report.robustness import LABELS, MIN_OK, degradation, interval_grades
 from armbench.studies.budget import Budget, parse_trials
-from armbench.studies.claims import (MIN_SEEDS, interval_verdict, paper_claims, robust_verdict,
-                                     with_ideal)
+from armbench.studies.claims import MIN_SEEDS, interval_verdict, paper_claims, robust_verdict, with_ideal
 from armbench.studies.scenario import Scenario, builtin_scenario
 from armbench.studies.spaces import arena_bandwidth, bandwidth_design, space_for
 
@@ -527,7 +526,7 @@ def test_run_compare_writes_the_documented_document(tmp_path):
 
     for section in (out, out["ideal"]):
         assert sorted(section["families"]) == names
-        for n, f in section["families"].items():
+        for _n, f in section["families"].items():
             assert f["default"] is not None and {"iae_pos", "status"} <= set(f["default"])
             assert len(f["seeds"]) == 3
             assert [s["seed"] for s in f["seeds"]] == [0, 1, 2]

@@ -127,11 +127,10 @@ def paper(
 
     from .report.fuzzy_data import fuzzy_curves, paper_fuzzy
     from .report.tables import table3_rows, table3_verdicts
+    from .studies.budget import parse_trials
     from .studies.folders import claim_output
     from .studies.paper import progress_total, run_paper_study
     from .studies.scenario import builtin_scenario, load_scenario
-
-    from .studies.budget import parse_trials
 
     budget = None if compare_trials.strip() == "0" else parse_trials(compare_trials,
                                                                        "--compare-trials")

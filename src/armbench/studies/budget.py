@@ -3,8 +3,8 @@
 The rule scales the budget with the search's dimension and stops on convergence: at
 least ``max(floor, per_dim * dim)`` trials, at most ``cap``, and it stops once at least
 ``min_ok`` trials ran ``ok`` and no trial in the last ``window`` (a fraction) of the trials
-improved the best ``ok`` objective by more than ``tol`` of it.  A fixed budget below the rule's minimum is reported as such: claims resting
-on it are undecided.
+improved the best ``ok`` objective by more than ``tol`` of it.  A fixed budget below the
+rule's minimum is reported as such: claims resting on it are undecided.
 """
 
 from __future__ import annotations
