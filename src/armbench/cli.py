@@ -186,6 +186,11 @@ def paper(
                              + f" ({row[f'{n}_paper']:.4g})")
             table.add_row(row["index"], *cells)
         out.print(table)
+    if fair is not None:
+        say("the paper's claims, arena-tuned designs (the fair comparison):")
+        for line in fair[0].get("claims_text") or []:
+            say(f"- {line}")
+    say("the paper's claims, paper-like designs (Table III):")
     for v in table3_verdicts(st):
         say(f"- {v['claim']}: {v['verdict']} ({v['evidence']})")
     for x in st.left_out:

@@ -40,6 +40,19 @@ def _arena_text(a: dict) -> str:
                      "sample time)" if ts == 0 else f"every controller sampled at {fmt(ts)} s")
     if "noise" in a:
         parts.append(f"measurement noise σ = {', '.join(fmt(v) for v in a['noise'])}")
+    if a.get("preset") == "physical":
+        parts.append(f"{a['delay']} sample(s) of delay")
+        if a.get("encoder_resolution"):
+            parts.append(f"an encoder of {fmt(a['encoder_resolution'])} rad")
+        if any(a.get("noise_std") or ()):
+            parts.append(f"position noise σ = {', '.join(fmt(v) for v in a['noise_std'])} rad")
+        parts.append("velocity " + ("measured" if a.get("velocity") == "measured" else
+                                    f"by backward difference through a "
+                                    f"{fmt(a.get('velocity_cutoff'))} Hz low-pass"))
+        if a.get("actuator_tau"):
+            parts.append(f"an actuator lag of {fmt(a['actuator_tau'])} s")
+        if a.get("du_max"):
+            parts.append(f"a rate limit of {', '.join(fmt(v) for v in a['du_max'])} N·m/s")
     parts.append({"own": "disturbance knowledge as each controller's own setting",
                   "none": "no controller knows the disturbance",
                   "measured": "every controller measures the disturbance",
@@ -211,29 +224,19 @@ def write_report(folder: Path, sc, doc: dict, frames: dict, *, figures: bool = T
 
 
 def paper_section(doc: dict, link: str = "compare/report.html") -> list[Block]:
-    """The paper report's part on the fair comparison: its budget, the best designs and the
-    paper's claims at equal effort (the whole report at ``link``)."""
+    """The paper report's part on the fair comparison: its arena and budget, the paper's
+    claims answered by the arena-tuned designs, both arenas' rankings (the whole report at
+    ``link``)."""
     bud = doc["budget"]
-    b = [Block("h2", "The paper's claims at equal effort (a fair comparison)"),
+    b = [Block("h2", "The paper's claims, arena-tuned (a fair comparison)"),
          Block("p", f"The paper's gains and weights were picked by hand.  Here each family was "
-                    f"tuned with the same budget — {budget_text(bud)} — in one arena: "
-                    f"{_arena_text(doc['arena'])}; "
-                    "the fixed-gain P is the ablation that shows what the fuzzy scheduling adds. "
+                    f"tuned with the same budget — {budget_text(bud)} — in one arena for all: "
+                    f"{_arena_text(doc['arena'])}; and again in the ideal arena beside it. "
+                    "The fixed-gain P is the ablation that shows what the fuzzy scheduling adds. "
                     f"The full comparison, with its Pareto fronts: `{link}`"
                     + ("" if bud["montecarlo_samples"] else
                        "; its Monte-Carlo of the tuned designs is left to `armbench compare`")
                     + ".")]
-    claims = doc.get("claims_text") or []
-    if claims:
-        b.append(Block("list", claims))
-    rows = []
-    for n, f in doc["families"].items():
-        be = f["best"]
-        rows.append([n, f["type"], "none ok" if be is None else be["status"],
-                     "—" if be is None else fmt(be["iae_pos"]),
-                     "—" if be is None else fmt(be["rms_u"]),
-                     "—" if be is None else fmt(be["peak_u"])])
-    b.append(Block("table", (["family", "type", "best: status", "IAE(e1)+IAE(e3)", "rms_u (N·m)",
-                              "peak_u (N·m)"], rows)))
+    b += claim_blocks(doc)[1:]
+    b += ranking_blocks(doc)[1:]
     return b
-
