@@ -165,6 +165,8 @@ def compare(
             task = prog.add_task("comparing", total=None)
 
             def tick(msg: str, done: int | None = None, total: int | None = None) -> None:
+                if total:
+                    msg += f" (trial {done or 0} of at most {total})"
                 prog.update(task, description=msg, completed=done or 0, total=total)
 
             doc = run_compare(sc, out_dir, trials=budget.fixed or "auto", seeds=seeds,
