@@ -567,3 +567,11 @@ def test_being_the_most_robust_of_one_is_undecided():
 
     alone = {"fuzzy": {"diverged_wilson95": [0.0, 0.1], "q90_ci95": [1.0, 2.0]}}
     assert robust_verdict(alone) == ("undecided", {})
+
+
+def test_a_study_that_reached_the_cap_unconverged_decides_nothing():
+    fz = _family([1, 2, 3])
+    fz["seeds"] = [{"seed": k, "trials": 200, "converged": k != 1} for k in range(3)]
+    c = _claim(paper_claims({"fuzzy": fz, "pid": _family([10, 11, 12])}, None), FZ_PID)
+    assert c["verdict"] == "undecided" and c["spread_verdict"] == "holds"
+    assert "seed(s) 1 reached the cap" in c["reason"]

@@ -126,6 +126,10 @@ def _adequacy(s: dict) -> str | None:
         least = min(v["trials"] for v in s["seeds"])
         return (f"the budget ({least} trials) is below the adequacy rule's minimum "
                 f"({s['rule_minimum']} trials for {s['dimension']} parameters)")
+    open_ = [v["seed"] for v in s["seeds"] if v.get("converged") is False]
+    if open_:
+        return (f"its studies of seed(s) {', '.join(str(k) for k in open_)} reached the cap "
+                "without meeting the adequacy rule")
     return None
 
 

@@ -65,11 +65,21 @@ def merge_seeds(sums: list[dict], frames: list, budget: Budget, dim: int) -> dic
     return {"type": first["type"], "completed": sum(s["completed"] for s in sums),
             "statuses": statuses, "space": first["space"], "space_note": first["space_note"],
             "start_notes": first["start_notes"], "best": best, "default": first["default"],
-            "seeds": [_seed(s) for s in sums], "seed_fronts": [s["pareto"] for s in sums],
+            "seeds": [{**_seed(s), "converged": _converged(f, budget, dim)}
+                      for s, f in zip(sums, frames, strict=True)],
+            "seed_fronts": [s["pareto"] for s in sums],
             "at_bound": at_bound, "pareto": front, "dimension": dim,
             "rule_minimum": budget.minimum(dim),
             "below_rule": any(budget.below_rule(s["completed"], dim) for s in sums),
             "trial_wall_s": sum(s["trial_wall_s"] for s in sums)}
+
+
+def _converged(df, budget: Budget, dim: int) -> bool | None:
+    """Whether a seed's study met the adequacy rule (``None``: a fixed budget, no rule)."""
+    if not budget.adaptive:
+        return None
+    done = df[df["state"] == "COMPLETE"].sort_values("number")
+    return budget.converged(list(done["objective"]), dim, list(done["status"] == "ok"))
 
 
 def _seed(s: dict) -> dict:
