@@ -29,11 +29,19 @@ def _params(p: dict) -> str:
     return ", ".join(f"{k} {v:.4g}" for k, v in p.items())
 
 
+def _per_joint(vals, unit: str) -> str:
+    """``200 N·m on each joint`` where every joint has the same value, else each one's."""
+    vals = list(vals)
+    if len(set(vals)) == 1:
+        return f"{fmt(vals[0])} {unit} on each joint"
+    return f"{', '.join(fmt(v) for v in vals)} {unit}"
+
+
 def _arena_text(a: dict) -> str:
     parts = []
     if "u_max" in a:
-        parts.append(f"actuator limit {', '.join(fmt(v) for v in a['u_max'])} N·m (saturation "
-                     "at the plant's input)")
+        parts.append(f"actuator limit {_per_joint(a['u_max'], 'N·m')} (saturation at the "
+                     "plant's input)")
     if "sample_time" in a:
         ts = a["sample_time"]
         parts.append("every controller continuous (those that must be sampled keep their own "
@@ -45,14 +53,14 @@ def _arena_text(a: dict) -> str:
         if a.get("encoder_resolution"):
             parts.append(f"an encoder of {fmt(a['encoder_resolution'])} rad")
         if any(a.get("noise_std") or ()):
-            parts.append(f"position noise σ = {', '.join(fmt(v) for v in a['noise_std'])} rad")
+            parts.append(f"position noise σ = {_per_joint(a['noise_std'], 'rad')}")
         parts.append("velocity " + ("measured" if a.get("velocity") == "measured" else
                                     f"by backward difference through a "
                                     f"{fmt(a.get('velocity_cutoff'))} Hz low-pass"))
         if a.get("actuator_tau"):
             parts.append(f"an actuator lag of {fmt(a['actuator_tau'])} s")
         if a.get("du_max"):
-            parts.append(f"a rate limit of {', '.join(fmt(v) for v in a['du_max'])} N·m/s")
+            parts.append(f"a rate limit of {_per_joint(a['du_max'], 'N·m/s')}")
     parts.append({"own": "disturbance knowledge as each controller's own setting",
                   "none": "no controller knows the disturbance",
                   "measured": "every controller measures the disturbance",
