@@ -38,3 +38,24 @@ def test_pid_matches_python_control():
     assert np.allclose(ours.t, t)
     err = np.abs(ours.x[:, [0, 2]] - resp.outputs.T).max()
     assert err < 1e-4 * np.abs(resp.outputs).max()
+
+
+def test_the_gains_as_numbers_or_one_per_joint():
+    import numpy as np
+    import pytest
+
+    import armbench as ab
+    from armbench.controllers.pid import PIDGains
+
+    pd = ab.PID(kp=400.0, kd=40.0)
+    same = ab.PID(joints=(PIDGains(400.0, 0.0, 40.0),) * 2)
+    assert np.array_equal(pd.compiled().params, same.compiled().params)
+    three = ab.PID(kp=[50.0, 40.0, 30.0], ki=1.0)
+    assert three.n_q == 3 and [g.kp for g in three.gains] == [50.0, 40.0, 30.0]
+    assert all(g.ki == 1.0 and g.kd == 0.0 and g.n == 100.0 for g in three.gains)
+    with pytest.raises(ValueError, match=r"pid\.kd: must be a number or one per joint \(3\)"):
+        ab.PID(kp=[1.0, 2.0, 3.0], kd=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"pid\.kp: required"):
+        ab.PID(kd=2.0)
+    with pytest.raises(ValueError, match="either as joints or as kp"):
+        ab.PID(kp=1.0, joints=(PIDGains(1.0),) * 2)

@@ -20,7 +20,7 @@ from numba import njit
 
 from .base import CompiledController, CompiledLaw
 
-__all__ = ["PID", "PIDGains", "layout", "pid_lane", "pid_law", "pid_u"]
+__all__ = ["PID", "PIDGains", "gains_per_joint", "layout", "pid_lane", "pid_law", "pid_u"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,24 @@ class PIDSettings:
         return {**out, "sample_time": self.sample_time, "u_max": list(um)}
 
 
+def gains_per_joint(kp, ki=None, kd=None, n=None) -> tuple[PIDGains, ...]:
+    """One :class:`PIDGains` per joint from gains given as numbers (the same for every
+    joint) or sequences (one per joint; every sequence of one length, which is the number
+    of joints; two joints where every gain is a number)."""
+    if kp is None:
+        raise ValueError("pid.kp: required where the gains are given as kp, ki, kd, n")
+    given = {"kp": kp, "ki": 0.0 if ki is None else ki, "kd": 0.0 if kd is None else kd,
+             "n": 100.0 if n is None else n}
+    lengths = {k: len(v) for k, v in given.items() if isinstance(v, (list, tuple, np.ndarray))}
+    nq = next(iter(lengths.values()), 2)
+    for k, m in lengths.items():
+        if m != nq or m == 0:
+            raise ValueError(f"pid.{k}: must be a number or one per joint ({nq}), got {m}")
+    per = {k: list(v) if k in lengths else [v] * nq for k, v in given.items()}
+    return tuple(PIDGains(per["kp"][j], per["ki"][j], per["kd"][j], per["n"][j])
+                 for j in range(nq))
+
+
 class PID(CompiledController):
     """One independent PID per joint; defaults are the paper's gains, continuous, no limits.
 
@@ -164,6 +182,11 @@ class PID(CompiledController):
     joints:
         The gains of every joint, for an arm of any number of joints (in place of
         ``joint1``, ``joint2``).
+    kp, ki, kd, n:
+        The gains as numbers, each one for every joint or a sequence of one per joint
+        (in place of ``joint1``, ``joint2`` and ``joints``): ``PID(kp=400, kd=40)`` is a PD
+        on both joints of a two-joint arm, ``PID(kp=[50, 40, 30])`` a P on three joints.
+        ``ki`` and ``kd`` default to 0, ``n`` to 100 1/s.
     """
 
     signal_names = ()
@@ -171,7 +194,12 @@ class PID(CompiledController):
     def __init__(self, joint1: PIDGains = PAPER_GAINS[0], joint2: PIDGains = PAPER_GAINS[1],
                  sample_time: float = PIDSettings.sample_time, u_max=PIDSettings.u_max,
                  name: str = "pid",
-                 *, joints: tuple[PIDGains, ...] | None = None) -> None:
+                 *, joints: tuple[PIDGains, ...] | None = None, kp=None, ki=None, kd=None,
+                 n=None) -> None:
+        if any(v is not None for v in (kp, ki, kd, n)):
+            if joints is not None:
+                raise ValueError("pid: give the gains either as joints or as kp, ki, kd, n")
+            joints = gains_per_joint(kp, ki, kd, n)
         if not (sample_time >= 0 and math.isfinite(sample_time)):
             raise ValueError(f"pid.sample_time: must be >= 0 s, got {sample_time}")
         gains = tuple(joints) if joints is not None else (joint1, joint2)
