@@ -479,6 +479,81 @@ def _level_points(t: str, p: list[float], level: float) -> list[float]:
     return []
 
 
+def _parts(fis: object, output: int, w: np.ndarray) -> list[tuple[Callable[[np.ndarray], np.ndarray], float]]:
+    """The implied sets of output ``output`` that can be nonzero, as (mu, level): mu the
+    consequent MF as a function of y (``1 - mu`` for a NOT consequent), level its rule's
+    firing strength."""
+    out = []
+    for r, rule in enumerate(fis.rules):
+        k = int(rule.consequent[output])
+        if k == 0 or not float(w[r]) > 0.0:
+            continue
+        m = fis.outputs[output].mfs[abs(k) - 1]
+
+        def mu(ys: np.ndarray, m=m, k=k) -> np.ndarray:
+            v = mf(m.type, m.params, ys)
+            return 1.0 - v if k < 0 else v
+
+        out.append((mu, float(w[r])))
+    return out
+
+
+def _root(f: Callable[[float], float], a: float, b: float) -> float:
+    """A sign change of ``f`` between ``a`` (f(a) > 0) and ``b`` (f(b) < 0), bisected to
+    rounding (the point of a jump, where f jumps across zero)."""
+    for _ in range(200):
+        mid = 0.5 * (a + b)
+        if mid in (a, b):
+            break
+        v = f(mid)
+        if v == 0.0:
+            return mid
+        if v > 0.0:
+            a = mid
+        else:
+            b = mid
+    return 0.5 * (a + b)
+
+
+def _kink_points(fis: object, output: int, w: np.ndarray, grid: np.ndarray) -> list[float]:
+    """Points where g has a kink that no closed form lists, found on ``grid``: where an
+    implied set crosses its clip level (imp = min; dsigmf, psigmf and a check on the
+    closed forms) and, for max aggregation, where the set on top changes (two sets
+    crossing, or one crossing another's clip level).  Each sign change between two grid
+    points is bisected to rounding; two crossings inside one grid cell are missed."""
+    imp = _method(fis, "imp_method", "min")
+    agg = _method(fis, "agg_method", "max")
+    parts = _parts(fis, output, w)
+    pts: list[float] = []
+    vals = []
+    for mu, lv in parts:
+        m = mu(grid)
+        if imp == "min":
+            d = m - lv
+            for i in np.flatnonzero(d[:-1] * d[1:] < 0.0):
+                s = 1.0 if d[i] > 0 else -1.0
+                pts.append(_root(lambda y, mu=mu, lv=lv, s=s: s * (float(mu(np.array([y]))[0]) - lv),
+                                 float(grid[i]), float(grid[i + 1])))
+            vals.append(np.minimum(m, lv))
+        else:
+            vals.append(lv * m)
+    if agg == "max" and len(parts) > 1:
+        v = np.array(vals)
+        top = np.where(v.max(axis=0) > 0.0, v.argmax(axis=0), -1)
+        change = np.flatnonzero((top[:-1] != top[1:]) & (top[:-1] >= 0) & (top[1:] >= 0))
+        for i in change:
+            p, q = int(top[i]), int(top[i + 1])
+
+            def part(y: float, j: int) -> float:
+                mu, lv = parts[j]
+                m = float(mu(np.array([y]))[0])
+                return min(m, lv) if imp == "min" else lv * m
+
+            pts.append(_root(lambda y, p=p, q=q: part(y, p) - part(y, q),
+                             float(grid[i]), float(grid[i + 1])))
+    return pts
+
+
 def _nodes(fis: object, output: int, w: np.ndarray, n: int) -> np.ndarray:
     lo, hi = (float(r) for r in fis.outputs[output].range)
     imp = _method(fis, "imp_method", "min")
@@ -492,8 +567,10 @@ def _nodes(fis: object, output: int, w: np.ndarray, n: int) -> np.ndarray:
         extra += _structural_points(t, p)
         if imp == "min":
             extra += _level_points(t, p, float(w[r]) if k > 0 else 1.0 - float(w[r]))
+    grid = np.linspace(lo, hi, n)
+    extra += _kink_points(fis, output, w, grid)
     extra_a = np.array([e for e in extra if math.isfinite(e) and lo < e < hi], dtype=float)
-    return np.union1d(np.linspace(lo, hi, n), extra_a)
+    return np.union1d(grid, extra_a)
 
 
 _MAX_TOL = 1e-14      # relative tolerance defining "the maximum" of the aggregate
@@ -595,26 +672,51 @@ def _from_max_set(intervals: list[tuple[float, float]], method: str, som_lom: st
     return float(ends[int(np.argmin(mag))] if method == "som" else ends[int(np.argmax(mag))])
 
 
+_GL2 = 0.5 / math.sqrt(3.0)   # 2-point Gauss-Legendre nodes on a cell: middle -+ _GL2 * width
+
+
+def _gl_cells(g: Callable[[np.ndarray], np.ndarray], a: np.ndarray,
+              h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """2-point Gauss-Legendre nodes and values on the cells [a, a + h]: (y1, y2, g1, g2)."""
+    mid = a + 0.5 * h
+    y1, y2 = mid - _GL2 * h, mid + _GL2 * h
+    gv = g(np.concatenate((y1, y2)))
+    return y1, y2, gv[:a.size], gv[a.size:]
+
+
 def _defuzz_continuous(g: Callable[[np.ndarray], np.ndarray], nodes: np.ndarray, method: str,
                        som_lom: str) -> float:
     if method in ("centroid", "bisector"):
         h = np.diff(nodes)
-        mids = nodes[:-1] + 0.5 * h
-        gm = g(mids)
-        cell = gm * h
+        y1, y2, g1, g2 = _gl_cells(g, nodes[:-1], h)
+        cell = 0.5 * h * (g1 + g2)
         area = float(cell.sum())
         if not area > 0:
             return math.nan
         if method == "centroid":
             y0 = 0.5 * (nodes[0] + nodes[-1])
-            return y0 + float((cell * (mids - y0)).sum()) / area
+            return y0 + float((0.5 * h * (g1 * (y1 - y0) + g2 * (y2 - y0))).sum()) / area
         cum = np.cumsum(cell)
         half = 0.5 * area
         k = int(np.searchsorted(cum, half * (1.0 - 1e-12), side="left"))
         k = min(k, cell.size - 1)
         before = float(cum[k - 1]) if k > 0 else 0.0
-        frac = (half - before) / float(gm[k]) if gm[k] > 0 else 0.0
-        return float(nodes[k] + min(max(frac, 0.0), float(h[k])))
+        a, hk, want = float(nodes[k]), float(h[k]), half - before
+        if not want > 0.0:
+            return a
+        if want >= float(cell[k]):
+            return a + hk
+        lo_t, hi_t = 0.0, hk          # the running integral inside the cell, by bisection
+        for _ in range(200):
+            t = 0.5 * (lo_t + hi_t)
+            if t in (lo_t, hi_t):
+                break
+            _, _, u1, u2 = _gl_cells(g, np.array([a]), np.array([t]))
+            if 0.5 * t * float(u1[0] + u2[0]) < want:
+                lo_t = t
+            else:
+                hi_t = t
+        return a + 0.5 * (lo_t + hi_t)
     if method in ("mom", "som", "lom"):
         intervals = _max_intervals(lambda y: float(g(np.array([y]))[0]), nodes, g(nodes))
         if intervals is None:
@@ -659,35 +761,35 @@ def evaluate_exactish(fis: object, x: Sequence[float], n: int = 2_000_001, *, so
     uniform grid of ``n`` points plus every "structural" point of every consequent MF
     that can fire (the MF parameters where piecewise MFs jump or kink, smf/zmf/pimf
     midpoints, the centres of smooth MFs) plus, for imp = min, the points where each
-    consequent MF crosses its rule's clipping level (closed forms; none for dsigmf and
-    psigmf).  Every jump of g lies at a node, because the MFs only jump at their
-    parameters and min/max/sum/probor/prod of functions that are continuous on a cell
-    are continuous there.
+    consequent MF crosses its rule's clipping level (closed forms, and numerically:
+    sign changes of mu - level between grid points, bisected), plus, for max
+    aggregation, the points where the implied set on top changes (two sets crossing,
+    or one crossing another's level: sign changes between grid points, bisected).
+    Every jump of g lies at a node, because the MFs only jump at their parameters and
+    min/max/sum/probor/prod of functions that are continuous on a cell are continuous
+    there; every kink lies at a node too, except where two kinks fall inside one grid
+    cell with no sign change at its ends (a near-tangent crossing).
 
-    centroid: composite midpoint rule on the cells (the rule never evaluates g at a
-        node, so point values at vertical edges do not matter, as for the exact
-        integral).  Error bound: on a cell of width h_k on which g is C^2 the error is
-        at most M2 h_k^3 / 24; on a cell containing a kink (an unlisted crossing of two
-        rules' sets under max, or a dsigmf/psigmf level crossing) it is at most
-        L h_k^2 / 4, with L a Lipschitz constant of g (the steepest consequent slope, or
-        the sum of slopes for sum/probor aggregation).  With h = (hi - lo) / (n - 1) and
-        K kinked cells::
+    centroid: composite 2-point Gauss-Legendre rule on the cells (the rule never
+        evaluates g at a node, so point values at vertical edges do not matter, as for
+        the exact integral).  Error bound: on a cell of width h_k on which g is C^4 the
+        error is at most M4 h_k^5 / 4320; on a cell with a kink no node lists (the
+        near-tangent case above) at most L h_k^2 / 2, with L a Lipschitz constant of g.
+        With h = (hi - lo) / (n - 1) and K such cells::
 
-            |dA| <= (hi - lo) M2 h^2 / 24 + K L h^2 / 4
+            |dA| <= (hi - lo) M4 h^4 / 4320 + K L h^2 / 2
 
-        and the same with M2 -> M2 R + 2 L, L -> L R + max g for the first moment taken
+        and the same with M4 -> M4 R + 4 M3, L -> L R + max g for the first moment taken
         about the range middle (R = (hi - lo) / 2), so
-        |d centroid| <= (|dM| + R |dA|) / A.  Worked example: range 30,
-        n = 2_000_001 (h = 1.5e-5), L <= 1, M2 <= 1, max g <= 1, K <= 100 kinked cells:
-        |dA| < 6e-9, |dM| < 1e-7, |d centroid| < 2e-7 / A, i.e. below 7e-7 of the
-        range for any area A >= 0.01 even in this deliberately bad case; for typical
-        piecewise-linear systems (L ~ 0.2, M2 = 0, K ~ 5, A ~ 1) it is ~1e-10 of the
-        range.  Measured: doubling n changes tipper / mixed-MF results by < 1e-10.
+        |d centroid| <= (|dM| + R |dA|) / A.  With n = 100_001 the first term is below
+        1e-20 (hi - lo)^5 M4; measured over the generated systems of
+        tests/test_fuzzy_differential.py, n = 100_001 and n = 2_000_001 agree to 1e-13
+        of the range, and the engine's exact centroid agrees to 1e-14.
     bisector: the smallest y with F(y) = A / 2 (F = running integral; READING: if A / 2
         falls on a flat zero gap the left end of the gap is returned, as MATLAB's
-        "first sample where the running sum reaches half" does), from the running
-        midpoint sums and linear interpolation in the crossing cell; error about
-        |dF| / g(y*) with |dF| bounded like |dA| above.
+        "first sample where the running sum reaches half" does), from the running cell
+        integrals and, inside the crossing cell, bisection on the 2-point rule over
+        [cell start, y]; error about |dF| / g(y*) with |dF| bounded like |dA| above.
     mom, som, lom: the maximum set S = {y : g(y) >= max g (1 - 1e-14)} is found on the
         nodes; every candidate run (nodes within 1e-9 of the maximum) is refined by a
         golden-section search, and every boundary of S is located by bisection to
@@ -702,8 +804,9 @@ def evaluate_exactish(fis: object, x: Sequence[float], n: int = 2_000_001, *, so
 
     Where no rule with a nonzero consequent fires for an output, or its aggregate has
     zero area, the output is nan.  With ``error_estimate=True`` the function also
-    returns |value(n) - value((n - 1) // 2 + 1)| / 3 per output (Richardson estimate of
-    the centroid/bisector error of the O(h^2) rule; plain difference for mom/som/lom).
+    returns |value(n) - value((n - 1) // 2 + 1)| / 3 per output (for the centroid and
+    the bisector a Richardson estimate as if the rule were O(h^2), an overestimate for
+    the O(h^4) Gauss rule; plain difference for mom/som/lom).
     """
     if _kind(fis) == "sugeno":
         values = _sugeno(fis, x, linear_inputs)

@@ -108,7 +108,13 @@ def _bisector_ambiguous(fis, x) -> bool:
 
 
 @pytest.mark.parametrize("block", range(6))
-def test_exact_mode_within_1e_6_of_the_range_of_brute_force(block):
+def test_exact_mode_against_brute_force(block):
+    """The centroid to 1e-9 of the range (the reference integrates between every kink of
+    the aggregate, so its own error is near rounding); the others to 1e-6.  mom, som, lom:
+    where the aggregate meets its maximum tangentially (a z, s or sigmoid shoulder, a
+    gauss2mf top) the maximising set is only defined to about the square root of the
+    tolerance that decides "equal to the maximum", and the two evaluators' tolerances
+    differ (1e-14 against 8 ulp)."""
     checked = 0
     for seed in range(block * 25, block * 25 + 25):
         fis = _system(seed)
@@ -122,7 +128,7 @@ def test_exact_mode_within_1e_6_of_the_range_of_brute_force(block):
             if fis.defuzz_method == "bisector" and _bisector_ambiguous(fis, x):
                 continue
             assert not nf, (seed, x)
-            tol = 1e-6 * (hi - lo)
+            tol = (1e-9 if fis.defuzz_method == "centroid" else 1e-6) * (hi - lo)
             if fis.defuzz_method in ("som", "mom", "lom"):
                 som, lom = (ref.evaluate_exactish(fis.with_(defuzz_method=m), list(x),
                                                   n=100_001)[0] for m in ("som", "lom"))
@@ -155,3 +161,94 @@ def test_matlab_documented_examples(case):
     fis = loads_fis(case["fis_text"], mode="matlab", n_points=case.get("n_points", 101))
     got = fis.evaluate(np.atleast_2d(case["inputs"]))[:, 0]
     np.testing.assert_allclose(got, np.ravel(case["expected"]), atol=case["tolerance"])
+
+
+# ---------------------------------------------------------------------------------------
+# Smooth output sets clipped by their rules: the kinks of the aggregate
+# ---------------------------------------------------------------------------------------
+
+def _pendulum(out_type: str, n_out: int = 1, **kw) -> FIS:
+    """fuzzylite's ``mam21`` (``n_out = 1``) and ``mam22`` (two outputs, the second with
+    the rules' consequents reversed): bell inputs, four output sets of ``out_type``."""
+    ins = (Variable("angle", (-5.0, 5.0), (MF("small", "gbellmf", (5.0, 8.0, -5.0)),
+                                           MF("big", "gbellmf", (5.0, 8.0, 5.0)))),
+           Variable("velocity", (-5.0, 5.0), (MF("small", "gbellmf", (5.0, 2.0, -5.0)),
+                                              MF("big", "gbellmf", (5.0, 2.0, 5.0)))))
+    cs = (-5.0, -1.67, 1.67, 5.0)
+    sets = tuple(MF(f"f{i}", "gbellmf", (1.67, 8.0, c)) if out_type == "gbellmf"
+                 else MF(f"f{i}", "gaussmf", (0.8, c)) for i, c in enumerate(cs))
+    outs = tuple(Variable(f"force{o}", (-5.0, 5.0), sets) for o in range(n_out))
+    rules = tuple(Rule(ant, (k, 5 - k)[:n_out]) for ant, k in
+                  (((1, 1), 1), ((1, 2), 2), ((2, 1), 3), ((2, 2), 4)))
+    return FIS(f"pendulum_{out_type}", ins, outs, rules, **kw)
+
+
+def _random_smooth(seed: int) -> FIS:
+    """Two inputs, two to four gbellmf or gaussmf output sets of random widths, random rules
+    (NOT consequents included), min or prod implication, max or sum aggregation."""
+    rng = np.random.default_rng(seed)
+    ins = tuple(Variable(f"x{i}", (0.0, 1.0), (MF("lo", "gaussmf", (0.3, 0.0)),
+                                               MF("hi", "gbellmf", (0.4, 2.0, 1.0))))
+                for i in range(2))
+    lo = float(rng.uniform(-10, 10))
+    hi = lo + float(rng.uniform(1, 20))
+    sets = []
+    for j in range(int(rng.integers(2, 5))):
+        c, w = float(rng.uniform(lo, hi)), float(rng.uniform(0.03, 0.3)) * (hi - lo)
+        sets.append(MF(f"o{j}", "gbellmf", (w, float(rng.uniform(1.0, 8.0)), c))
+                    if rng.random() < 0.6 else MF(f"o{j}", "gaussmf", (w, c)))
+    rules = tuple(Rule((int(rng.integers(-2, 3)), int(rng.integers(1, 3))),
+                       (int(rng.integers(1, len(sets) + 1)) * (1 if rng.random() < 0.85 else -1),))
+                  for _ in range(int(rng.integers(3, 7))))
+    return FIS(f"smooth{seed}", ins, (Variable("y", (lo, hi), tuple(sets)),), rules,
+               imp_method=str(rng.choice(["min", "prod"])), agg_method=str(rng.choice(["max", "sum"])))
+
+
+def _trapezoid_centroid(fis: FIS, x, o: int, n: int = 2_000_001) -> float:
+    lo, hi = fis.outputs[o].range
+    ys = np.linspace(lo, hi, n)
+    g = ref.aggregate(fis, list(x), o, ys)
+    return float(np.trapezoid(ys * g, ys) / np.trapezoid(g, ys))
+
+
+SMOOTH_SYSTEMS = ([_pendulum("gbellmf"), _pendulum("gbellmf", 2), _pendulum("gaussmf"),
+                   _pendulum("gbellmf", imp_method="prod"), _pendulum("gaussmf", agg_method="sum")]
+                  + [_random_smooth(s) for s in range(4)])
+
+
+@pytest.mark.parametrize("fis", SMOOTH_SYSTEMS, ids=[f"{f.name}_{f.imp_method}_{f.agg_method}_"
+                                                     f"{len(f.outputs)}" for f in SMOOTH_SYSTEMS])
+def test_clipped_smooth_sets_to_1e_9_of_the_range_of_a_trapezoid_brute_force(fis):
+    """The exact centroid of bell and Gaussian output sets against the trapezoid rule on
+    2e6 points (which moves by about 2e-10 of the range between 1e5 and 2e6 points):
+    the clipped sets' kinks (where a set meets its level, or another set's) used to lie
+    inside quadrature pieces, and the error estimate missed them (up to 2.7e-6 of
+    the range on mam21 and mam22)."""
+    rng = np.random.default_rng(sum(map(ord, fis.name)) + len(fis.outputs))
+    x = np.column_stack([rng.uniform(*v.range, 6) for v in fis.inputs])
+    got, nofire = fis.evaluate_full(x)
+    checked = 0
+    for o, var in enumerate(fis.outputs):
+        lo, hi = var.range
+        for i in range(x.shape[0]):
+            if nofire[i, o]:
+                continue
+            want = _trapezoid_centroid(fis, x[i], o)
+            assert abs(got[i, o] - want) <= 1e-9 * (hi - lo), (fis.name, o, x[i], got[i, o], want)
+            checked += 1
+    assert checked >= 4
+
+
+@pytest.mark.parametrize("kw, x", [
+    ({}, [0.0455, 1.3972]), ({}, [1.2218, 0.0777]), ({}, [-0.93052199, -4.9969931]),
+    ({"imp_method": "prod"}, [-0.3207, -3.4554]),
+])
+def test_pendulum_inputs_where_the_kinks_mattered(kw, x):
+    """Inputs of mam21/mam22 where a quadrature without the kinks as breakpoints is off by
+    2.7e-6, 2.1e-6 and (prod implication, max aggregation) 8.6e-9 of the range; at the
+    third the kink that matters is where one set crosses another's level (2.5e-6 of the
+    range with only each set's own level crossings as breakpoints)."""
+    fis = _pendulum("gbellmf", 2, **kw)
+    got = fis.evaluate([x])[0]
+    for o in range(2):
+        assert abs(got[o] - _trapezoid_centroid(fis, x, o)) <= 1e-9 * 10.0, (o, got[o])

@@ -8,6 +8,8 @@ from numba import njit
 from .packed import (
     AGG_MAX,
     AGG_SUM,
+    EXACT_ADAPTIVE,
+    H_EXACT,
     H_MFPAR,
     H_MFTYPE,
     H_VSTART,
@@ -18,7 +20,7 @@ from .packed import (
     _output_setup,
     _term_at,
 )
-from .pieces import _breakpoints, _combine, _linear_pieces, clip_points
+from .pieces import _breakpoints, _combine, _linear_pieces, _with_crossings, clip_points
 
 __all__ = ["QUAD_RTOL", "_area_to", "adaptive_centroid", "exact_centroid", "pl_general_centroid"]
 
@@ -201,6 +203,8 @@ def _adaptive_pieces(flat, o, tk, ts, tl, nt, lo_, hi_):
     estimated errors of the totals ``(err_area, err_moment)``."""
     var, lo, hi, imp, agg = _output_setup(flat, o)
     bp = _breakpoints(flat, o, tk, ts, tl, nt)
+    if agg == AGG_MAX and nt > 1 and int(flat[int(flat[H_EXACT]) + o]) == EXACT_ADAPTIVE:
+        bp = _with_crossings(flat, var, tk, ts, tl, nt, imp, bp)
     cap = 4096
     pa = np.empty(cap)
     pb = np.empty(cap)
