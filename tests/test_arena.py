@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench.arena import Arena, ArenaController, noise_table
+from armbench.arena import Arena
+from armbench.arena_law import ArenaController, noise_table
 from armbench.config import ScenarioError
 from armbench.controllers.base import ControllerBase
 from armbench.controllers.pid import PID, PIDGains

@@ -8,7 +8,8 @@ import pytest
 from numba import njit
 
 import armbench as ab
-from armbench.arena import Arena, PhysicalController, physical_tables
+from armbench.arena import Arena
+from armbench.arena_physical import PhysicalController, physical_tables
 from armbench.config import ScenarioError
 from armbench.controllers.base import CompiledLaw, ControllerBase
 from armbench.studies.scenario import Scenario, builtin_scenario

@@ -45,6 +45,7 @@ from .plants import (
     jacobian,
     paper_model,
 )
+from .plot import plot
 from .registry import register_controller, register_plant
 from .results import Convergence, Result, Status
 from .simulate import BatchResult, simulate, simulate_batch
@@ -82,6 +83,7 @@ __all__ = [
     "load_scenario",
     "metrics",
     "paper_model",
+    "plot",
     "preset",
     "register_controller",
     "register_plant",
