@@ -109,8 +109,8 @@ def _bisector_ambiguous(fis, x) -> bool:
 
 @pytest.mark.parametrize("block", range(6))
 def test_exact_mode_against_brute_force(block):
-    """The centroid to 1e-9 of the range (the reference integrates between every kink of
-    the aggregate, so its own error is near rounding); the others to 1e-6.  mom, som, lom:
+    """Centroid and bisector to 1e-9 of the range (the reference integrates between every
+    kink of the aggregate, so its own error is near rounding); mom, som and lom to 1e-6:
     where the aggregate meets its maximum tangentially (a z, s or sigmoid shoulder, a
     gauss2mf top) the maximising set is only defined to about the square root of the
     tolerance that decides "equal to the maximum", and the two evaluators' tolerances
@@ -128,7 +128,7 @@ def test_exact_mode_against_brute_force(block):
             if fis.defuzz_method == "bisector" and _bisector_ambiguous(fis, x):
                 continue
             assert not nf, (seed, x)
-            tol = (1e-9 if fis.defuzz_method == "centroid" else 1e-6) * (hi - lo)
+            tol = (1e-9 if fis.defuzz_method in ("centroid", "bisector") else 1e-6) * (hi - lo)
             if fis.defuzz_method in ("som", "mom", "lom"):
                 som, lom = (ref.evaluate_exactish(fis.with_(defuzz_method=m), list(x),
                                                   n=100_001)[0] for m in ("som", "lom"))
@@ -252,3 +252,22 @@ def test_pendulum_inputs_where_the_kinks_mattered(kw, x):
     got = fis.evaluate([x])[0]
     for o in range(2):
         assert abs(got[o] - _trapezoid_centroid(fis, x, o)) <= 1e-9 * 10.0, (o, got[o])
+
+
+def test_bisector_of_piecewise_linear_sets_integrates_between_their_crossings():
+    """The paper's schedulers and a trapmf with NOT consequents: under max aggregation the
+    area is integrated on the sets' linear pieces, crossings included (with the crossings
+    inside quadrature pieces the bisector was off by 1.5e-6, 4.1e-7 and 2.9e-7 of the
+    range here)."""
+    from armbench.controllers.fuzzy import paper_systems
+
+    k1, k3 = paper_systems(defuzz_method="bisector")
+    cases = [(k1, [-0.7469, -310.076]), (k3, [-0.7488, 123.8937])]
+    fis = _system(148).with_(defuzz_method="bisector")
+    cases += [(fis, x) for x in _points(fis, 148)]
+    for fis, x in cases:
+        lo, hi = fis.outputs[0].range
+        want = ref.evaluate_exactish(fis, list(x), n=100_001)[0]
+        for path in ("auto", "general"):
+            got = fis.evaluate([x], path=path)[0, 0]
+            assert abs(got - want) <= 1e-9 * (hi - lo), (fis.name, x, path, got, want)

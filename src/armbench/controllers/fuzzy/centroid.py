@@ -200,11 +200,22 @@ def _gk(flat, var, tk, ts, tl, nt, imp, agg, a, b):
 @njit(cache=True, error_model="numpy")
 def _adaptive_pieces(flat, o, tk, ts, tl, nt, lo_, hi_):
     """Adaptive Gauss-Kronrod pieces of [lo_, hi_]: arrays ``(a, b, area, moment)`` and the
-    estimated errors of the totals ``(err_area, err_moment)``."""
+    estimated errors of the totals ``(err_area, err_moment)``.  The pieces start from the
+    breakpoints and, for max aggregation, the points where the set on top changes: the
+    error estimate does not see a kink inside a piece."""
     var, lo, hi, imp, agg = _output_setup(flat, o)
-    bp = _breakpoints(flat, o, tk, ts, tl, nt)
-    if agg == AGG_MAX and nt > 1 and int(flat[int(flat[H_EXACT]) + o]) == EXACT_ADAPTIVE:
-        bp = _with_crossings(flat, var, tk, ts, tl, nt, imp, bp)
+    if agg == AGG_MAX and nt > 1:
+        # the kinks where the set on top changes are breakpoints too: for piecewise-linear
+        # sets the ends of their linear pieces (crossings included), else found numerically
+        if int(flat[int(flat[H_EXACT]) + o]) == EXACT_ADAPTIVE:
+            bp = _with_crossings(flat, var, tk, ts, tl, nt, imp,
+                                 _breakpoints(flat, o, tk, ts, tl, nt))
+        else:
+            ps, pt, vs, vt = _linear_pieces(flat, o, tk, ts, tl, nt)
+            bp = np.concatenate((ps, pt))
+            bp.sort()
+    else:
+        bp = _breakpoints(flat, o, tk, ts, tl, nt)
     cap = 4096
     pa = np.empty(cap)
     pb = np.empty(cap)
