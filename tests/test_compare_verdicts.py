@@ -121,7 +121,7 @@ def test_converged_needs_an_ok_trial_before_the_window():
 @pytest.mark.parametrize("text", ["auto", " AUTO ", "Auto"])
 def test_parse_trials_auto_is_the_adequacy_rule(text):
     b = parse_trials(text)
-    assert b == Budget() and b.adaptive and b.most() == b.cap
+    assert b == Budget() and b.adaptive and b.most(6) == min(b.cap, 2 * b.minimum(6))
     assert b.rule()["rule"] == "adaptive"
 
 
@@ -129,7 +129,7 @@ def test_parse_trials_auto_is_the_adequacy_rule(text):
 def test_parse_trials_a_number_is_a_fixed_budget(n):
     for given_ in (n, str(n), f" {n} "):
         b = parse_trials(given_)
-        assert b.fixed == n and not b.adaptive and b.most() == n
+        assert b.fixed == n and not b.adaptive and b.most(3) == n
         assert b.rule()["rule"] == "fixed" and b.rule()["trials"] == n
 
 

@@ -133,7 +133,7 @@ def compare(
              "u_max = 200 N*m, every family).")] = None,
     trials: Annotated[str, typer.Option(
         help="Trials per seed of each family: 'auto' (the adequacy rule: at least max(20, 8 x "
-             "the search's dimension), at most 200, stopping once converged) or a fixed number.")]
+             "the search's dimension), at most twice that, stopping once converged) or a fixed number.")]
     = "auto",
     seeds: Annotated[int, typer.Option(help="Independent studies (seeds) per family; claims need "
                                             "at least 3.", min=1, max=100)] = 3,

@@ -1,7 +1,8 @@
 """How many trials a tuning study runs: a fixed number, or the adequacy rule.
 
 The rule scales the budget with the search's dimension and stops on convergence: at
-least ``max(floor, per_dim * dim)`` trials, at most ``cap``, and it stops once at least
+least ``max(floor, per_dim * dim)`` trials, at most twice that (within ``cap``), and it
+stops once at least
 ``min_ok`` trials ran ``ok`` and no trial in the last ``window`` (a fraction) of the trials
 improved the best ``ok`` objective by more than ``tol`` of it.  A fixed budget below the
 rule's minimum is reported as such: claims resting on it are undecided.
@@ -38,9 +39,10 @@ class Budget:
         """The rule's least number of trials for a search of ``dim`` parameters."""
         return min(self.cap, max(self.floor, self.per_dim * dim))
 
-    def most(self) -> int:
-        """The trials a study runs at most."""
-        return self.fixed if self.fixed is not None else self.cap
+    def most(self, dim: int) -> int:
+        """The trials a study of ``dim`` parameters runs at most: the fixed number, or
+        twice the rule's minimum (within ``cap``)."""
+        return self.fixed if self.fixed is not None else min(self.cap, 2 * self.minimum(dim))
 
     def below_rule(self, trials: int, dim: int) -> bool:
         """Whether ``trials`` is fewer than the rule asks of a ``dim``-parameter search."""
@@ -69,8 +71,8 @@ class Budget:
 
     def rule(self) -> dict:
         """The rule and its numbers, for ``compare.json``."""
-        text = (f"at least max({self.floor}, {self.per_dim} x dimension) trials, at most "
-                f"{self.cap}; stop once at least {self.min_ok} trials are ok and the last "
+        text = (f"at least max({self.floor}, {self.per_dim} x dimension) trials, at most twice "
+                f"that (and {self.cap}); stop once at least {self.min_ok} trials are ok and the last "
                 f"{self.window:.0%} of the trials improved the best ok objective by no more than "
                 f"{self.tol:.0%} of it")
         out = {"floor": self.floor, "per_dim": self.per_dim, "cap": self.cap,

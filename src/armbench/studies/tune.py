@@ -26,7 +26,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..config import ScenarioError
@@ -109,13 +109,13 @@ def make_plan(sc: Scenario, controller: str, trials: int | Budget, sampler: str 
                             f"(it has {', '.join(c.name for c in sc.controllers)})")
     budget = trials if isinstance(trials, Budget) else Budget(fixed=trials)
     doc["controllers"] = [c for c in doc["controllers"] if c["name"] == controller]
-    plan = TunePlan(doc, controller, spec.type, budget.most(), sampler, pareto, seed,
+    plan = TunePlan(doc, controller, spec.type, 0, sampler, pareto, seed,
                     None if budget.fixed is not None else budget)
     try:
-        plan.space()        # refuses a type without a space now, not in a trial
+        dim = len(plan.space().params)      # refuses a type without a space now, not in a trial
     except ScenarioError as exc:
         raise ScenarioError(f"--controller: {controller!r}: {exc}") from None
-    return plan
+    return replace(plan, trials=budget.most(dim))
 
 
 def trial_scenario(plan_doc: dict, controller: str, type_name: str, values: dict) -> Scenario:

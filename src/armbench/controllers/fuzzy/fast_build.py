@@ -66,6 +66,8 @@ def fast_reason(fis) -> str | None:
     if fis.agg_method != "max":
         return f"aggregation {fis.agg_method!r}"
     for o, v in enumerate(fis.outputs):
+        if not v.range[1] > v.range[0]:
+            return f"output {v.name!r} has a one-point range"
         for m in v.mfs:
             if MF_CODES.get(m.type, -1) not in (0, 1):
                 return f"output {v.name!r} has the set {m.name!r} ({m.type}), not piecewise linear"

@@ -9,6 +9,11 @@ systems are read and written.  What MATLAB's reader accepts is accepted: rule in
 written with decimals (``1.000 2.000, 1.000 (1.000) : 1``, as fuzzylite writes them), a
 ``trimf`` padded to four parameters, an empty method (``AndMethod=''``: MATLAB's default).
 Hedged rule indices (a fractional index) are refused with a line naming the feature.
+An input with ``NumMFs=0`` (MATLAB's ``slcp1``, ``slcpp1``, ``sltbu_fl``) takes part in no
+rule: every rule's index for it must be 0.  An output with a one-point ``Range=[c c]``
+(MATLAB's ``juggler``) is read: a Sugeno output does not use its range, a Mamdani one is
+``c`` wherever a rule fires for it (as MATLAB's sampled defuzzification, all samples at
+``c``, gives).
 The armbench-only settings (``mode``, ``n_points``,
 ``no_fire``, ``clip_inputs``) are not part of the format; pass them to
 :func:`read_fis` as keyword arguments.
@@ -238,8 +243,12 @@ def loads_fis(text: str, name: str = "<string>", **options) -> FIS:
             raise FisFormatError(f"{at}: rule needs {nin} antecedent and {nout} "
                                  f"consequent indices, got {len(ant)} and {len(cons)}")
         for k, (idx, n_mf) in enumerate(zip(ant + cons, nmfs, strict=True)):
+            var = (ins + outs)[k].name
+            if idx != 0 and n_mf == 0:
+                raise FisFormatError(f"{at}: rule {len(parsed) + 1} names set {idx} of "
+                                     f"{'input' if k < nin else 'output'} {var!r}, which has "
+                                     "no membership functions (NumMFs=0): its index must be 0")
             if abs(idx) > n_mf:
-                var = (ins + outs)[k].name
                 raise FisFormatError(f"{at}: index {idx} of {var!r} is out of range "
                                      f"(it has {n_mf} membership functions)")
         try:

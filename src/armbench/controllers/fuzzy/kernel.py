@@ -146,11 +146,16 @@ def _terms(flat, o, alpha, tk, ts, tl):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _mamdani(flat, o, alpha, tk, ts, tl, rest, method, matlab, npts):
-    """Output ``o`` of a Mamdani system (``nan`` when no rule fired).  The closed-form
-    centroid of continuous piecewise-linear sets is inlined; every other case is a call."""
+    """Output ``o`` of a Mamdani system (``nan`` when no rule fired; the point of a one-point
+    universe ``[c, c]`` when one did, as MATLAB's samples, all at ``c``, give).  The
+    closed-form centroid of continuous piecewise-linear sets is inlined; every other case
+    is a call."""
     nt = _terms(flat, o, alpha, tk, ts, tl)
     if nt == 0:
         return np.nan
+    rng = int(flat[H_RANGES]) + 2 * (int(flat[H_NIN]) + o)
+    if not flat[rng + 1] > flat[rng]:
+        return flat[rng]           # a one-point universe: every defuzzifier gives its point
     how = int(flat[int(flat[H_EXACT]) + o])
     if how == EXACT_PL and method == DF_CENTROID and not matlab:
         half = rest.shape[0] // 2

@@ -62,7 +62,13 @@ class MF:
 
 @dataclass(frozen=True)
 class Variable:
-    """An input or output variable with its universe ``range`` and membership functions."""
+    """An input or output variable with its universe ``range`` and membership functions.
+
+    In a :class:`FIS` an input may have no membership functions (it then takes part in no
+    rule, as in MATLAB's ``slcp1``) and an output may have a one-point range ``[c, c]``
+    (MATLAB's ``juggler``): a Sugeno output does not use its range, a Mamdani output on
+    one point is ``c`` wherever a rule fires for it.
+    """
 
     name: str
     range: tuple[float, float]
@@ -70,13 +76,11 @@ class Variable:
 
     def __post_init__(self) -> None:
         lo, hi = (float(v) for v in self.range)
-        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-            raise ValueError(f"variable {self.name!r}: range must be [lo, hi] with hi > lo, "
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
+            raise ValueError(f"variable {self.name!r}: range must be [lo, hi] with lo <= hi, "
                              f"got {self.range}")
         object.__setattr__(self, "range", (lo, hi))
         object.__setattr__(self, "mfs", tuple(self.mfs))
-        if not self.mfs:
-            raise ValueError(f"variable {self.name!r}: needs at least one membership function")
 
 
 @dataclass(frozen=True)
@@ -142,6 +146,15 @@ class FIS:
                                  f"{', '.join(table)}, got {v!r}")
         if not self.inputs or not self.outputs:
             raise ValueError(f"fis {self.name!r}: needs at least one input and one output")
+        for v in self.inputs:
+            if not v.range[1] > v.range[0]:
+                raise ValueError(f"fis {self.name!r}: input {v.name!r}: range must be [lo, hi] "
+                                 f"with hi > lo, got {list(v.range)} (a one-point range is "
+                                 "accepted for outputs only)")
+        for v in self.outputs:
+            if not v.mfs:
+                raise ValueError(f"fis {self.name!r}: output {v.name!r} needs at least one "
+                                 f"{'output function' if sugeno else 'membership function'}")
         if not (isinstance(self.n_points, int) and self.n_points >= 3):
             raise ValueError(f"fis {self.name!r}: n_points must be an integer >= 3")
         for i, r in enumerate(self.rules):
@@ -150,6 +163,10 @@ class FIS:
                 raise ValueError(f"{where}: needs {len(self.inputs)} antecedent and "
                                  f"{len(self.outputs)} consequent indices")
             for v, k in zip(self.inputs + self.outputs, r.antecedent + r.consequent, strict=False):
+                if k != 0 and not v.mfs:
+                    raise ValueError(f"{where}: names set {k} of input {v.name!r}, which has no "
+                                     "membership functions (such an input takes part in no "
+                                     "rule: its index must be 0)")
                 if abs(k) > len(v.mfs):
                     raise ValueError(f"{where}: index {k} exceeds the {len(v.mfs)} "
                                      f"membership functions of {v.name!r}")

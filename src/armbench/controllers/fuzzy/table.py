@@ -149,6 +149,8 @@ class FisTable:
 
     @property
     def relative_error(self) -> float:
+        if not self.output_range > 0.0:        # a one-point output range: a constant output
+            return 0.0 if self.max_error == 0.0 else math.inf
         return self.max_error / self.output_range
 
     def evaluate(self, x) -> np.ndarray:
