@@ -33,7 +33,7 @@ def study(tmp_path_factory):
     sc.write_text(SHORT)
     out = d / "out"
     p = run_cli("paper", "--scenario", str(sc), "--out", str(out), "--robustness-samples", "2",
-                "--compare-trials", "3", "--compare-seeds", "1")
+                "--compare-trials", "1", "--compare-seeds", "1")
     assert p.returncode == 0, p.stderr
     return sc, out, p
 
@@ -60,7 +60,7 @@ def test_report_headline_and_robustness(study):
     head = md.split("## What was reproduced and what was not", 1)[1].split("\n## ", 1)[0]
     assert "Claim \"Fuzzy better than PID\"" in head and "Table III magnitudes, pid" in head
     assert "Robustness as degradation, paired Monte-Carlo of 2 perturbed arms" in head
-    # the claims answered by the arena-tuned designs first; at 3 trials and 1 seed, below the
+    # the claims answered by the arena-tuned designs first; at 1 trial and 1 seed, below the
     # adequacy rule, with no verdict and the reason
     tuned = [ln for ln in head.splitlines() if "Arena-tuned designs (the physical arena" in ln]
     assert tuned and all(": undecided" in ln and "fewer than 3" in ln for ln in tuned)
