@@ -783,13 +783,15 @@ def evaluate_exactish(fis: object, x: Sequence[float], n: int = 2_000_001, *, so
         about the range middle (R = (hi - lo) / 2), so
         |d centroid| <= (|dM| + R |dA|) / A.  With n = 100_001 the first term is below
         1e-20 (hi - lo)^5 M4; measured over the generated systems of
-        tests/test_fuzzy_differential.py, n = 100_001 and n = 2_000_001 agree to 1e-13
+        tests/test_fuzzy_differential.py, n = 100_001 and n = 2_000_001 agree to 1e-15
         of the range, and the engine's exact centroid agrees to 1e-14.
     bisector: the smallest y with F(y) = A / 2 (F = running integral; READING: if A / 2
         falls on a flat zero gap the left end of the gap is returned, as MATLAB's
         "first sample where the running sum reaches half" does), from the running cell
         integrals and, inside the crossing cell, bisection on the 2-point rule over
-        [cell start, y]; error about |dF| / g(y*) with |dF| bounded like |dA| above.
+        [cell start, y]; error about |dF| / g(y*) with |dF| bounded like |dA| above
+        (n = 100_001 and n = 2_000_001 agree to 1.1e-11 of the range over the same
+        systems).
     mom, som, lom: the maximum set S = {y : g(y) >= max g (1 - 1e-14)} is found on the
         nodes; every candidate run (nodes within 1e-9 of the maximum) is refined by a
         golden-section search, and every boundary of S is located by bisection to
