@@ -203,7 +203,8 @@ class VelocityPD(ab.ControllerBase):
         return p[0::2] * e[:, 0::2] + p[1::2] * e[:, 1::2], np.zeros((len(x), 0))
 
 
-register_controller("arena_reference_velocity_pd", VelocityPD)
+# registered by reference, as the built-ins are
+register_controller("arena_reference_velocity_pd", "test_arena_reference:VelocityPD")
 
 CONTROLLERS = {
     "pid": {"type": "pid", "joint1": {"kp": KP[0], "ki": 0.0, "kd": KD[0], "n": N_FILTER},

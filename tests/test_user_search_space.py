@@ -6,7 +6,7 @@ import pytest
 
 from armbench.config import ScenarioError
 from armbench.controllers.pid import PID
-from armbench.registry import register_controller
+from armbench.registry import CONTROLLERS
 from armbench.studies.scenario import Scenario
 from armbench.studies.spaces import Param, Space, space_for
 from armbench.studies.tune import make_plan, run_tune, trials_frame
@@ -30,8 +30,12 @@ class BadSpace(PID):
         return {"g": (1.0, 10.0)}
 
 
-register_controller("test_one_gain_pd", OneGainPD)
-register_controller("test_bad_space", BadSpace)
+@pytest.fixture(autouse=True)
+def _types(monkeypatch):
+    """The two types registered for this file's tests only (the registry's built-ins are
+    module references; these are classes)."""
+    monkeypatch.setitem(CONTROLLERS, "test_one_gain_pd", OneGainPD)
+    monkeypatch.setitem(CONTROLLERS, "test_bad_space", BadSpace)
 
 
 def _scenario(type_name: str) -> Scenario:

@@ -65,8 +65,14 @@ def interval_verdict(a: Sequence[float | None], b: Sequence[float | None]) -> st
 def _pair(summaries: dict, a: str, b: str) -> dict | None:
     """``a`` against ``b`` under one effort budget, pooled and on each seed."""
     sa, sb = summaries.get(a), summaries.get(b)
-    if not (sa and sb and sa["best"] and sb["best"]):
+    if not (sa and sb):
         return None
+    if not (sa["best"] and sb["best"]):
+        none = [n for n, s in ((a, sa), (b, sb)) if not s["best"]]
+        return {"a": a, "b": b, "rms_u": None, "iae_a": None, "iae_b": None, "seeds_a": [],
+                "seeds_b": [], "interval_a": [None, None], "interval_b": [None, None],
+                "verdict": "undecided",
+                "reason": "; ".join(f"{n}: no ok design in its trials" for n in none)}
     lv = max(sa["best"]["rms_u"], sb["best"]["rms_u"])
     va = [at_effort({"pareto": f}, lv) for f in sa["seed_fronts"]]
     vb = [at_effort({"pareto": f}, lv) for f in sb["seed_fronts"]]
@@ -135,6 +141,8 @@ def _adequacy(s: dict) -> str | None:
 
 def _decide(claim: dict, families: list[str], summaries: dict) -> dict:
     reasons = [f"{n}: {r}" for n in families if n in summaries and (r := _adequacy(summaries[n]))]
+    if claim.get("reason"):
+        reasons.insert(0, claim["reason"])
     if reasons:
         claim = {**claim, "verdict": "undecided", "spread_verdict": claim["verdict"],
                  "reason": "; ".join(reasons)}
